@@ -1,0 +1,117 @@
+"""What a vehicle sees (SPaT, V2V, its own state) and what its controller answers."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.lights import SpatMessage
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """A planned trajectory over the horizon.
+
+    ``times_s``, ``positions_m`` and ``speeds_mps`` hold the M + 1 planned states from now
+    on (the first is the current state); ``controls_mps2`` holds the M planned controls.
+    """
+
+    times_s: np.ndarray
+    positions_m: np.ndarray
+    speeds_mps: np.ndarray
+    controls_mps2: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class V2VMessage:
+    """What a vehicle broadcasts to the vehicle behind it.
+
+    ``plan`` is ``None`` when the sender's controller makes no plan; receivers then
+    extrapolate its state at constant speed.
+    """
+
+    sender: int
+    time_s: float
+    position_m: float
+    speed_mps: float
+    plan: Plan | None = None
+
+    def predicted(self, times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sender's predicted positions and speeds at absolute ``times_s``.
+
+        Inside the plan, positions and speeds are interpolated; beyond its end (or with
+        no plan) the last known state is extrapolated at constant speed.
+        """
+        times_s = np.asarray(times_s, dtype=float)
+        if self.plan is None:
+            return self.position_m + self.speed_mps * (times_s - self.time_s), np.full_like(times_s, self.speed_mps)
+        p = self.plan
+        t_end = p.times_s[-1]
+        inside = times_s <= t_end
+        pos = np.where(inside, np.interp(times_s, p.times_s, p.positions_m),
+                       p.positions_m[-1] + p.speeds_mps[-1] * (times_s - t_end))
+        speed = np.where(inside, np.interp(times_s, p.times_s, p.speeds_mps), p.speeds_mps[-1])
+        return pos, speed
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """Everything a vehicle's controller may know at one control step.
+
+    Attributes
+    ----------
+    vehicle : int
+        1 for the leader.
+    step : int
+        Control-step index k.
+    time_s, step_s : float
+        Time of this step and the control period.
+    position_m, speed_mps : float
+        The vehicle's own state.
+    spat : SpatMessage or None
+        The upcoming light's message; ``None`` past the last light.
+    predecessor : V2VMessage or None
+        The vehicle ahead; ``None`` for the leader.
+    last_error_mps2 : float or None
+        Measured error u^f - u of the previous step; ``None`` at the first step.
+    """
+
+    vehicle: int
+    step: int
+    time_s: float
+    step_s: float
+    position_m: float
+    speed_mps: float
+    spat: SpatMessage | None
+    predecessor: V2VMessage | None
+    last_error_mps2: float | None
+
+
+@dataclass(frozen=True, eq=False)
+class Advice:
+    """A controller's answer: the advised control u(k) and what it knows of it.
+
+    Attributes
+    ----------
+    control_mps2 : float
+        The advised control u(k).
+    target_speed_mps : float
+        The Eq. 4 target speed the advice aims for.
+    plan : Plan or None
+        The nominal planned trajectory, shared with the vehicle behind over V2V.
+    solve_ms : float or None
+        Wall time of the optimisation, for controllers that solve one.
+    scenarios : int or None
+        Number of error scenarios the plan weighed.
+    fallback : bool
+        True when the controller could not solve and used its safe fallback.
+    events : tuple of str
+        Things worth logging (a fallback's reason, a restart, ...).
+    """
+
+    control_mps2: float
+    target_speed_mps: float
+    plan: Plan | None = None
+    solve_ms: float | None = None
+    scenarios: int | None = None
+    fallback: bool = False
+    events: tuple[str, ...] = field(default_factory=tuple)

@@ -1,0 +1,1 @@
+"""Running studies: headless experiments, lab sessions, reports and the ``driverloop`` command line."""

@@ -1,0 +1,107 @@
+"""Reading TOML configuration into frozen dataclasses, validated at the edge.
+
+A table maps one-to-one onto a dataclass: its keys are the dataclass's field names and
+nested tables are nested dataclasses. Unknown keys, wrong types and values that break a
+dataclass's own invariants (:class:`sim.validation.InvalidField`) are reported as one
+line naming the file and the dotted key. Numbers are never coerced from strings.
+"""
+
+import dataclasses
+import math
+import tomllib
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+from sim.validation import InvalidField
+from study.errors import InputError
+
+
+def read_toml(path: Path) -> dict:
+    """The parsed TOML file, or an :class:`InputError` naming the file and the problem."""
+    try:
+        with open(path, "rb") as handle:
+            return tomllib.load(handle)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, expected a TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a UTF-8 text file") from None
+
+
+def build(cls: type, data: Any, source: str, key: str = "") -> Any:
+    """An instance of dataclass ``cls`` from the mapping ``data``.
+
+    Parameters
+    ----------
+    cls : dataclass type
+    data : mapping
+        Parsed TOML; missing keys take the dataclass defaults.
+    source : str
+        Names the input in error messages (usually the file path).
+    key : str
+        Dotted path of ``data`` within the file ("" for the top level).
+    """
+    if not isinstance(data, dict):
+        raise _error(source, key, "a table", data)
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    for name in data:
+        if name not in names:
+            raise InputError(f"{source}: unknown key '{_join(key, name)}' (expected one of: {', '.join(names)})")
+    values = {name: _convert(hints[name], data[name], source, _join(key, name)) for name in names if name in data}
+    try:
+        return cls(**values)
+    except InvalidField as exc:
+        raise _error(source, _join(key, exc.field), exc.expected, exc.got) from None
+
+
+def _convert(hint: Any, value: Any, source: str, key: str) -> Any:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if dataclasses.is_dataclass(hint):
+        return build(hint, value, source, key)
+    if origin in (typing.Union, types.UnionType):
+        for option in args:
+            if option is type(None):
+                continue
+            return _convert(option, value, source, key)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise _error(source, key, "true or false", value)
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise _error(source, key, "an integer", value)
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise _error(source, key, "a finite number", value)
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise _error(source, key, "a string", value)
+        return value
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise _error(source, key, "an array", value)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], item, source, f"{key}[{i}]") for i, item in enumerate(value))
+        if len(value) != len(args):
+            raise _error(source, key, f"an array of {len(args)} items", value)
+        return tuple(_convert(a, item, source, f"{key}[{i}]") for i, (a, item) in enumerate(zip(args, value)))
+    raise TypeError(f"configuration type {hint!r} of '{key}' is not supported")  # a programming error
+
+
+def _join(key: str, name: str) -> str:
+    return f"{key}.{name}" if key else name
+
+
+def _error(source: str, key: str, expected: str, got: Any) -> InputError:
+    shown = repr(got)
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return InputError(f"{source}: '{key}': expected {expected}, got {shown}")

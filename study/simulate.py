@@ -1,0 +1,58 @@
+"""``driverloop simulate``: one headless episode."""
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from drivermodel.synthetic import DRIVER_KINDS
+from study.episodes import run_scenario
+from study.figures import plot_space_time, plot_speeds
+from study.results import episode_summary, vehicle_table, write_episode
+from study.scenario import CONTROLLER_NAMES, load_scenario, with_overrides
+
+EXAMPLES = """examples:
+  driverloop simulate --scenario paper-1 --out results/paper-1
+  driverloop simulate --scenario paper-2 --driver perfect --seed 7 --out results/ideal --json
+  driverloop simulate --scenario my-road.toml --vehicles 5 --duration 600 --out results/five
+"""
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "simulate", help="run one headless episode",
+        description="Run one headless episode and write trajectory.parquet, summary.json and figures.",
+        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scenario", default="paper-1", help="paper-1, paper-2 or a scenario TOML file (default paper-1)")
+    p.add_argument("--controller", choices=CONTROLLER_NAMES, help="override the scenario's controller")
+    p.add_argument("--driver", choices=DRIVER_KINDS, help="override the scenario's driver")
+    p.add_argument("--vehicles", type=int, help="number of vehicles (default: the scenario's)")
+    p.add_argument("--duration", type=float, help="episode length in s (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
+    p.add_argument("--out", type=Path, required=True, help="results folder")
+    p.add_argument("--json", action="store_true", help="print the summary JSON on stdout and nothing else")
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    scenario = with_overrides(load_scenario(args.scenario), controller=args.controller, driver=args.driver,
+                              vehicles=args.vehicles, duration_s=args.duration)
+    with tqdm(total=scenario.world.steps, desc=f"{scenario.name} {scenario.controller.name}", unit="step",
+              file=sys.stderr, disable=None, leave=False) as bar:
+        result = run_scenario(scenario, args.seed, on_step=lambda k: bar.update(1))
+    summary = episode_summary(result, scenario, args.scenario)
+    paths = write_episode(result, summary, args.out)
+    title = f"{scenario.name}, {scenario.controller.name}, {scenario.driver.kind} driver, seed {args.seed}"
+    plot_space_time(result.trajectory, result.lights, args.out / "space_time.png", title)
+    plot_speeds(result.trajectory, args.out / "speeds.png", title)
+    if args.json:
+        print(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        print(title)
+        print(vehicle_table(summary))
+        print(f"mpg is fixed-time (after {scenario.world.duration_s:g} s); route_mpg and travel_time_s are to "
+              f"light {scenario.world.route_light}.")
+        print(f"wrote {paths['trajectory'].parent}/: trajectory.parquet summary.json space_time.png speeds.png")
+    return 0
