@@ -10,7 +10,9 @@ opens, so the vehicle arrives as that green starts. The target is clipped to
 only on average (DESIGN 3.4): the earliest possible arrival must come before the
 window closes, and the latest possible arrival (infinite if the vehicle can still stop)
 after it opens. Windows are shrunk by a safety margin at both ends, so that a driver
-who does not follow the advice exactly still crosses on green.
+who does not follow the advice exactly still crosses on green; when no window is
+reachable with the margin, the windows without it are tried, so that a vehicle that can
+no longer stop still goes for the green it can make.
 """
 
 import math
@@ -103,12 +105,15 @@ def target_speed(distance_m: float, speed_mps: float, windows: tuple[GreenWindow
     """
     earliest = earliest_arrival_s(distance_m, speed_mps, v_max_mps, config.accel_mps2)
     latest = latest_arrival_s(distance_m, speed_mps, config.decel_mps2)
-    for window in windows:
-        opens = window.opens_s + config.margin_s if window.opens_s > 0.0 else 0.0
-        closes = window.closes_s - config.margin_s
-        if opens > closes or earliest > closes or latest < opens:
-            continue
-        if opens <= 0.0:
-            return Target(v_max_mps, window)
-        return Target(min(max(distance_m / opens, v_min_mps), v_max_mps), window)
+    # The margin is a preference: a vehicle that can make a green only without it (it can no
+    # longer stop, say) still goes for that green rather than braking into a red.
+    for margin in dict.fromkeys((config.margin_s, 0.0)):
+        for window in windows:
+            opens = window.opens_s + margin if window.opens_s > 0.0 else 0.0
+            closes = window.closes_s - margin
+            if opens > closes or earliest > closes or latest < opens:
+                continue
+            if opens <= 0.0:
+                return Target(v_max_mps, window)
+            return Target(min(max(distance_m / opens, v_min_mps), v_max_mps), window)
     return Target(v_min_mps, None)

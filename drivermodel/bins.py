@@ -55,3 +55,9 @@ class ErrorBins:
     def zero_bin(self) -> int:
         """The bin of zero error (the one holding 0, or the nearest)."""
         return int(np.argmin(np.abs(self.values_mps2)))
+
+    @classmethod
+    def from_quantiles(cls, errors_mps2, k: int) -> "ErrorBins":
+        """K bins of about equal mass: the values are the errors' (i + 1/2)/K quantiles."""
+        values = np.quantile(np.asarray(errors_mps2, dtype=float), (np.arange(k) + 0.5) / k)
+        return cls(values)

@@ -80,6 +80,19 @@ class MarkovChain:
             state = int(np.searchsorted(cumulative[state], uniforms[t], side="right"))
         return states
 
+    def simulate_runs(self, runs: int, steps: int, seed, start: int | None = None) -> np.ndarray:
+        """``runs`` independent sample paths at once, shape (runs, steps); starts drawn from pi by default."""
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        cumulative = np.cumsum(self.transition, axis=1)
+        cumulative[:, -1] = 1.0
+        states = np.empty((runs, steps), dtype=np.int64)
+        state = rng.choice(self.size, size=runs, p=self.stationary()) if start is None else np.full(runs, start)
+        for t in range(steps):
+            states[:, t] = state
+            u = 1.0 - rng.random(runs)  # in (0, 1]
+            state = (u[:, None] > cumulative[state]).sum(axis=1)
+        return states
+
     def log_likelihood(self, states) -> float:
         """Log-probability of the transitions in a state sequence (given its first state)."""
         s = np.asarray(states, dtype=np.int64)

@@ -11,6 +11,8 @@ import numpy as np
 
 from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
+from drivermodel.human import HumanDriver, HumanDriverConfig
+from drivermodel.profile import load_profile
 from sim.validation import InvalidField, require
 
 DRIVER_STREAM = 2
@@ -82,19 +84,27 @@ class DriverConfig:
     Attributes
     ----------
     kind : str
-        ``"perfect"`` or ``"markov"``.
+        ``"perfect"``, ``"markov"`` or ``"human"``.
+    profile : str
+        A driver profile (shipped name or JSON file) giving the Markov driver's bins and
+        chain; when empty, ``bins_mps2`` and ``transition`` do.
     bins_mps2 : tuple of float
         The error values W of the Markov driver.
     transition : tuple of tuple of float
         Its transition matrix Q over those bins.
     initial_bin : int
         The chain's state at the first step; -1 means the zero-error bin.
+    human : HumanDriverConfig
+        Parameters of the ``human`` driver. A controller facing a human plans with the
+        bins and chain above (or ``profile``), which then model, not generate, the errors.
     """
 
     kind: str = "markov"
+    profile: str = ""
     bins_mps2: tuple[float, ...] = PAPER_BINS_SCENARIO_1
     transition: tuple[tuple[float, ...], ...] = PAPER_TRANSITION
     initial_bin: int = -1
+    human: HumanDriverConfig = HumanDriverConfig()
 
     def __post_init__(self):
         require(self.kind in DRIVER_KINDS, "kind", "one of " + ", ".join(DRIVER_KINDS), self.kind)
@@ -105,16 +115,21 @@ class DriverConfig:
         require(-1 <= self.initial_bin < bins.size, "initial_bin", f"-1 or a bin index below {bins.size}",
                 self.initial_bin)
 
-    @property
-    def bins(self) -> ErrorBins:
-        return ErrorBins(np.asarray(self.bins_mps2, dtype=float))
+    def model(self) -> tuple[ErrorBins, MarkovChain]:
+        """The Markov driver's bins and chain (from its profile, if it names one).
 
-    @property
-    def chain(self) -> MarkovChain:
-        return MarkovChain(np.asarray(self.transition, dtype=float))
+        Raises
+        ------
+        ProfileError
+            If the profile cannot be read.
+        """
+        if self.profile:
+            profile = load_profile(self.profile)
+            return profile.bins, profile.chain
+        return ErrorBins(np.asarray(self.bins_mps2, dtype=float)), MarkovChain(np.asarray(self.transition, float))
 
 
-DRIVER_KINDS = ("perfect", "markov")
+DRIVER_KINDS = ("perfect", "markov", "human")
 
 
 def renamed_field(model, field: str, value):
@@ -133,9 +148,17 @@ def _matrix(rows) -> np.ndarray:
         return np.zeros((0,))
 
 
-def make_driver(config: DriverConfig, vehicle: int, seed: int, steps: int):
-    """The synthetic driver of vehicle ``vehicle`` (1 = leader) in episode ``seed``."""
+def make_driver(config: DriverConfig, vehicle: int, seed: int, steps: int, step_s: float):
+    """The synthetic driver of vehicle ``vehicle`` (1 = leader) in episode ``seed``.
+
+    ``steps`` is how many errors a Markov driver draws ahead; ``step_s`` how often it is asked.
+    """
     if config.kind == "perfect":
         return PerfectDriver()
+    if config.kind == "human":
+        return HumanDriver(config.human, step_s, driver_rng(seed, vehicle))
+    bins, chain = config.model()
+    if config.initial_bin >= bins.size:
+        raise ValueError(f"initial_bin {config.initial_bin} does not exist in the {bins.size} bins of the driver")
     initial = None if config.initial_bin < 0 else config.initial_bin
-    return MarkovDriver(config.chain, config.bins, steps, driver_rng(seed, vehicle), initial)
+    return MarkovDriver(chain, bins, steps, driver_rng(seed, vehicle), initial)

@@ -102,6 +102,8 @@ class Advice:
         Wall time of the optimisation, for controllers that solve one.
     scenarios : int or None
         Number of error scenarios the plan weighed.
+    covered_probability : float or None
+        Probability mass those scenarios cover (scenario trees only).
     fallback : bool
         True when the controller could not solve and used its safe fallback.
     events : tuple of str
@@ -113,5 +115,6 @@ class Advice:
     plan: Plan | None = None
     solve_ms: float | None = None
     scenarios: int | None = None
+    covered_probability: float | None = None
     fallback: bool = False
     events: tuple[str, ...] = field(default_factory=tuple)

@@ -53,6 +53,8 @@ class VehicleMetrics:
         Controller solve time per step, or ``None`` for controllers that solve nothing.
     scenarios_median :
         Median number of error scenarios per solve, or ``None``.
+    covered_probability_median :
+        Median probability mass of the scenario tree, or ``None`` without trees.
     """
 
     id: int
@@ -72,6 +74,7 @@ class VehicleMetrics:
     solve_ms_median: float | None
     solve_ms_p95: float | None
     scenarios_median: float | None
+    covered_probability_median: float | None
 
 
 def count_stops(speeds_mps: np.ndarray) -> int:
@@ -121,6 +124,8 @@ def vehicle_metrics(vehicle: int, rows: pd.DataFrame, final_position_m: float, f
     solve = solve[~np.isnan(solve)]
     scenarios = rows["scenarios"].to_numpy()
     scenarios = scenarios[scenarios > 0]
+    coverage = rows["covered_probability"].to_numpy()
+    coverage = coverage[~np.isnan(coverage)]
     return VehicleMetrics(
         id=vehicle,
         distance_m=distance,
@@ -139,6 +144,7 @@ def vehicle_metrics(vehicle: int, rows: pd.DataFrame, final_position_m: float, f
         solve_ms_median=float(np.median(solve)) if solve.size else None,
         solve_ms_p95=float(np.percentile(solve, 95)) if solve.size else None,
         scenarios_median=float(np.median(scenarios)) if scenarios.size else None,
+        covered_probability_median=float(np.median(coverage)) if coverage.size else None,
     )
 
 

@@ -6,14 +6,16 @@ Exit statuses: 0 for success, 2 for bad input (a one-line message, no traceback)
 
 import argparse
 import os
+import re
 import sys
 import traceback
 
 from sim import software_version
-from study import simulate
+from study import fit_command, profile_command, reproduce, simulate, tree_command
+from study.lab import commands as lab_commands
 from study.errors import InputError
 
-SUBCOMMANDS = (simulate,)
+SUBCOMMANDS = (simulate, reproduce, tree_command, fit_command, profile_command)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,12 +26,32 @@ def build_parser() -> argparse.ArgumentParser:
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
     for module in SUBCOMMANDS:
         module.add_parser(subparsers)
+    lab_commands.add_session_parser(subparsers)
+    lab_commands.add_calibrate_parser(subparsers)
+    lab_commands.add_recover_parser(subparsers)
     return parser
+
+
+NEGATIVE_LIST_OPTIONS = ("--bins",)
+"""Options whose values may start with a minus sign (``--bins -0.3,-0.15,0,0.15,0.3``)."""
+
+
+def joined_negative_values(argv: list[str]) -> list[str]:
+    """``--bins -0.3,...`` as ``--bins=-0.3,...``, which argparse would read as an option."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in NEGATIVE_LIST_OPTIONS and i + 1 < len(argv) and re.match(r"-[\d.]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(joined_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.run(args)
     except InputError as exc:

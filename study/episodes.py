@@ -2,27 +2,51 @@
 
 from collections.abc import Callable
 
+import numpy as np
+
+from assist.error_models import error_model_for
 from assist.glosa import GlosaController
+from assist.mpc_controller import MpcController
+from drivermodel.estimation import DirichletPrior, TransitionEstimator
+from drivermodel.profile import ProfileError
 from drivermodel.synthetic import make_driver
 from sim.episode import EpisodeResult, run_episode
-from study.scenario import Scenario
+from study.errors import InputError
+from study.scenario import Scenario, controller_model
+
+TREE_STREAM = 3
+"""Stream identifier of the SMPC's tree sampling in the episode seed (lights 1, drivers 2)."""
 
 
-def build_controllers(scenario: Scenario, drivers: list) -> list:
+def build_controllers(scenario: Scenario, drivers: list, seed: int) -> list:
     """One controller per vehicle, leader first, as the scenario names."""
     world, cfg = scenario.world, scenario.controller
+    glosa = [GlosaController(world.vehicle, cfg.glosa, cfg.target) for _ in drivers]
     if cfg.name == "glosa":
-        return [GlosaController(world.vehicle, cfg.glosa, cfg.target) for _ in drivers]
-    raise ValueError(f"unknown controller {cfg.name!r}")  # Scenario validation makes this unreachable
+        return glosa
+    bins, chain = controller_model(scenario)
+    learning = cfg.learning
+    return [
+        MpcController(cfg.name, world.vehicle, world.fuel, cfg.mpc, cfg.target,
+                      error_model_for(cfg.name, chain, bins, cfg.mpc.tree,
+                                      np.random.default_rng([seed, TREE_STREAM, i + 1]), driver),
+                      bins, world.step_s, fallback,
+                      TransitionEstimator(DirichletPrior.from_matrix(chain.transition, learning.prior_strength,
+                                                                     "population"), learning.forgetting)
+                      if learning.enabled else None)
+        for i, (driver, fallback) in enumerate(zip(drivers, glosa))]
 
 
 def build_drivers(scenario: Scenario, seed: int) -> list:
     """One synthetic driver per vehicle, leader first, seeded from the episode seed."""
     world = scenario.world
-    return [make_driver(scenario.driver, i + 1, seed, world.steps) for i in range(world.vehicles)]
+    try:
+        return [make_driver(scenario.driver, i + 1, seed, world.steps, world.step_s) for i in range(world.vehicles)]
+    except ProfileError as exc:
+        raise InputError(str(exc)) from None
 
 
 def run_scenario(scenario: Scenario, seed: int, on_step: Callable[[int], None] | None = None) -> EpisodeResult:
     """Run one headless episode of ``scenario`` with ``seed``."""
     drivers = build_drivers(scenario, seed)
-    return run_episode(scenario.world, build_controllers(scenario, drivers), drivers, seed, on_step)
+    return run_episode(scenario.world, build_controllers(scenario, drivers, seed), drivers, seed, on_step)

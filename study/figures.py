@@ -6,6 +6,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 
@@ -31,7 +32,7 @@ def plot_space_time(trajectory: pd.DataFrame, lights: pd.DataFrame, path: Path, 
     ax.set_title(title)
     ax.set_xlim(0, t_end)
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper left")
+    ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -52,6 +53,74 @@ def plot_speeds(trajectory: pd.DataFrame, path: Path, title: str) -> Path:
     axes[0, 0].legend(loc="upper right")
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+CONTROLLER_COLOURS = {"ideal": "tab:green", "passive": "tab:red", "smpc": "tab:blue", "ce": "tab:orange",
+                      "frozen": "tab:purple", "oracle": "tab:gray", "glosa": "tab:brown"}
+
+
+def plot_runs(summary: pd.DataFrame, scenario: str, controllers: tuple[str, ...], path: Path) -> Path:
+    """mpg of each run by controller, one panel per vehicle (the paper's 30-run figure)."""
+    rows = summary[(summary["scenario"] == scenario) & summary["controller"].isin(controllers)]
+    vehicles = sorted(rows["vehicle"].unique())
+    fig, axes = plt.subplots(1, len(vehicles), figsize=(4.2 * len(vehicles), 3.8), squeeze=False, sharey=True)
+    for ax, vehicle in zip(axes[0], vehicles):
+        for controller in controllers:
+            runs = rows[(rows["vehicle"] == vehicle) & (rows["controller"] == controller)].sort_values("seed")
+            ax.plot(runs["seed"], runs["mpg"], marker="o", markersize=3, linewidth=1, label=controller,
+                    color=CONTROLLER_COLOURS.get(controller))
+        ax.set_title(f"vehicle {vehicle}")
+        ax.set_xlabel("run (seed)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].set_ylabel("mpg after the episode")
+    axes[0, 0].legend()
+    fig.suptitle(f"{scenario}: mpg per run")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_speed_comparison(trajectories: dict[str, pd.DataFrame], path: Path, title: str) -> Path:
+    """Speed profiles of several controllers on the same seed, one panel per vehicle (Figs. 4 and 5)."""
+    vehicles = sorted(next(iter(trajectories.values()))["vehicle"].unique())
+    fig, axes = plt.subplots(len(vehicles), 1, figsize=(9, 2.4 * len(vehicles) + 0.6), sharex=True, squeeze=False)
+    for ax, vehicle in zip(axes[:, 0], vehicles):
+        for controller, trajectory in trajectories.items():
+            rows = trajectory[trajectory["vehicle"] == vehicle]
+            ax.plot(rows["time_s"], rows["speed_mps"], linewidth=1.1, label=controller,
+                    color=CONTROLLER_COLOURS.get(controller))
+        ax.set_ylabel(f"vehicle {vehicle}\nspeed (m/s)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(loc="lower right", ncol=len(trajectories))
+    axes[0, 0].set_title(title)
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_transition_heatmap(q: np.ndarray, values_mps2: np.ndarray, path: Path, title: str,
+                            counts: np.ndarray | None = None) -> Path:
+    """A transition matrix as a heatmap with its entries (and counts) written in."""
+    fig, ax = plt.subplots(figsize=(1.1 * len(values_mps2) + 2.5, 1.0 * len(values_mps2) + 1.6))
+    image = ax.imshow(q, cmap="viridis", vmin=0.0, vmax=1.0)
+    labels = [f"{v:+.2f}" for v in values_mps2]
+    ax.set_xticks(range(len(labels)), labels)
+    ax.set_yticks(range(len(labels)), labels)
+    ax.set_xlabel("next error (m/s²)")
+    ax.set_ylabel("current error (m/s²)")
+    for a in range(q.shape[0]):
+        for b in range(q.shape[1]):
+            text = f"{q[a, b]:.2f}" + (f"\nn={int(counts[a, b])}" if counts is not None and counts.sum() > 0 else "")
+            ax.text(b, a, text, ha="center", va="center", fontsize=8, color="white" if q[a, b] < 0.6 else "black")
+    fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="probability")
+    ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

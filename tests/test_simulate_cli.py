@@ -124,3 +124,8 @@ def test_the_installed_console_script_runs_and_finds_its_shipped_data(tmp_path):
     bad = subprocess.run([str(exe), "simulate", "--scenario", "nope.toml", "--out", str(tmp_path)],
                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
+
+
+def test_the_ideal_controller_refuses_an_erring_driver(tmp_path, capsys):
+    assert main(["simulate", "--controller", "ideal", "--driver", "markov", "--out", str(tmp_path)]) == 2
+    assert "--driver markov" in capsys.readouterr().err

@@ -26,30 +26,41 @@ def test_target_speed_stays_within_the_speed_limits(distance, speed, message):
     assert V_MIN <= target.speed_mps <= V_MAX
 
 
+def reachable(distance, speed, message, margin):
+    """Independent check: can some achievable arrival time fall inside a window shrunk by ``margin``?"""
+    earliest = earliest_arrival_s(distance, speed, V_MAX, CONFIG.accel_mps2)
+    latest = latest_arrival_s(distance, speed, CONFIG.decel_mps2)
+    for w in message.green_windows():
+        lo = w.opens_s + margin if w.opens_s > 0 else 0.0
+        hi = w.closes_s - margin
+        if max(lo, earliest) <= min(hi, latest):
+            return True
+    return False
+
+
 @given(st.floats(1.0, 600.0), st.floats(0.0, 20.0), spats)
 def test_driving_at_the_target_reaches_the_line_inside_the_chosen_green_window(distance, speed, message):
     target = target_speed(distance, speed, message.green_windows(), V_MIN, V_MAX)
     assume(target.window is not None)
     arrival = distance / target.speed_mps
     assert target.window.opens_s - 1e-9 <= arrival <= target.window.closes_s + 1e-9
-    # and with the safety margin on both ends, except for the green showing now
-    if target.window.opens_s > 0:
-        assert arrival >= target.window.opens_s + CONFIG.margin_s - 1e-9
-    assert arrival <= target.window.closes_s - CONFIG.margin_s + 1e-9
+    if reachable(distance, speed, message, CONFIG.margin_s):  # then with the safety margin too
+        if target.window.opens_s > 0:
+            assert arrival >= target.window.opens_s + CONFIG.margin_s - 1e-9
+        assert arrival <= target.window.closes_s - CONFIG.margin_s + 1e-9
 
 
 @given(st.floats(1.0, 600.0), st.floats(0.0, 20.0), spats)
 def test_a_window_is_chosen_whenever_one_is_kinematically_reachable(distance, speed, message):
-    """Independent check: sample arrival times the vehicle can achieve and see if any is inside a shrunk window."""
-    earliest = earliest_arrival_s(distance, speed, V_MAX, CONFIG.accel_mps2)
-    latest = latest_arrival_s(distance, speed, CONFIG.decel_mps2)
-    reachable = False
-    for w in message.green_windows():
-        lo = w.opens_s + CONFIG.margin_s if w.opens_s > 0 else 0.0
-        hi = w.closes_s - CONFIG.margin_s
-        reachable |= max(lo, earliest) <= min(hi, latest)
     target = target_speed(distance, speed, message.green_windows(), V_MIN, V_MAX)
-    assert (target.window is not None) == reachable
+    assert (target.window is not None) == reachable(distance, speed, message, 0.0)
+
+
+def test_a_vehicle_that_cannot_stop_goes_for_a_green_it_can_make_only_without_the_margin():
+    # 58 m at 19.8 m/s needs 2.93 s; 3.9 s of green are left, less than that plus the 1 s margin,
+    # and stopping would need about 65 m
+    target = target_speed(58.0, 19.8, spat(Phase.GREEN, 3.9, 40.0, 15.0).green_windows(), V_MIN, V_MAX)
+    assert target.crosses_now and target.speed_mps == V_MAX
 
 
 def test_target_is_v_max_when_the_current_green_can_still_be_made():

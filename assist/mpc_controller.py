@@ -1,0 +1,258 @@
+"""The MPC family: ideal, passive, smpc, ce, frozen and oracle share one problem.
+
+Each step the controller computes the Eq. 4 target, asks its error model for
+scenarios, solves the Eq. 3/Eq. 7 problem warm-started from its shifted previous plan,
+advises the first control, and shares over V2V the trajectory it expects (its
+scenarios' rollouts, probability-weighted). The problem is built
+once per scenario capacity (1, 8, 16, 24, 32, 48, 64 by default) and reused; fewer scenarios
+are padded with weight 0.
+
+Two safeguards (DESIGN 3.5):
+
+* **Standstill restart.** Below ``restart_below_mps`` the problem is solved again from
+  u = +1 m/s^2 and the better optimum kept: IPOPT-like local solvers otherwise find
+  "stay stopped" stationary points.
+* **Fallback.** If the fast solver fails, the reference IPOPT is tried; if that fails
+  too, the advice is the shifted previous plan capped by GLOSA's safe-stopping and
+  gap rules (or GLOSA alone when there is no plan left). Each is logged as an event
+  and counted.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from assist.error_models import ErrorModel, Scenarios
+from assist.glosa import GlosaController
+from assist.mpc_problem import MpcProblem, MpcWeights, ProblemData
+from assist.scenario_tree import TreeConfig
+from assist.smoothing import SmoothOps
+from assist.solvers import SOLVER_NAMES, SolveResult, make_solver
+from assist.target import TargetSpeedConfig, target_speed
+from drivermodel.bins import ErrorBins
+from drivermodel.estimation import TransitionEstimator
+from sim.backend import EXACT
+from sim.messages import Advice, Observation, Plan
+from sim.params import FuelParams, VehicleParams
+from sim.validation import require
+from sim.vehicle import step as vehicle_step
+
+MPC_CONTROLLERS = ("ideal", "passive", "smpc", "ce", "frozen", "oracle")
+
+
+@dataclass(frozen=True)
+class MpcConfig:
+    """Settings of the MPC family (the values the paper omits are this project's).
+
+    Attributes
+    ----------
+    horizon_steps : int
+        M = T / Delta t (paper: T = 5 s, so 10).
+    weights : MpcWeights
+    smoothing : SmoothOps
+        The optimiser's smoothing of the zeta switch and of v = 0.
+    discount_per_step : float
+        alpha of Eq. 7's c4 / (1 + alpha j).
+    discounted : tuple of str
+        Controllers that use the discount. Default: all alike. The paper discounts only
+        its SMPC; ``("smpc",)`` is that ablation.
+    tree : TreeConfig
+        The SMPC's scenario tree.
+    solver : str
+        ``sqp`` (fast, falls back to IPOPT) or ``ipopt`` (the reference).
+    continuation_mps2 : tuple of float
+        Wider zeta widths the ``sqp`` solver solves first (continuation); empty for none.
+    capacities : tuple of int
+        Scenario capacities the problem is built for.
+    restart_below_mps : float
+        Speed below which a second solve starts from u = +1 m/s^2.
+    """
+
+    horizon_steps: int = 10
+    weights: MpcWeights = MpcWeights()
+    smoothing: SmoothOps = SmoothOps()
+    discount_per_step: float = 0.2
+    discounted: tuple[str, ...] = MPC_CONTROLLERS
+    tree: TreeConfig = TreeConfig()
+    solver: str = "sqp"
+    continuation_mps2: tuple[float, ...] = ()
+    capacities: tuple[int, ...] = (1, 8, 16, 24, 32, 48, 64)
+    restart_below_mps: float = 1.0
+
+    def __post_init__(self):
+        require(self.horizon_steps >= 1, "horizon_steps", "an integer >= 1", self.horizon_steps)
+        require(self.discount_per_step >= 0, "discount_per_step", "a number >= 0", self.discount_per_step)
+        require(all(c in MPC_CONTROLLERS for c in self.discounted), "discounted",
+                "names among " + ", ".join(MPC_CONTROLLERS), list(self.discounted))
+        require(self.solver in SOLVER_NAMES, "solver", "one of " + ", ".join(SOLVER_NAMES), self.solver)
+        require(len(self.capacities) >= 1 and all(a < b for a, b in zip(self.capacities, self.capacities[1:]))
+                and self.capacities[0] >= 1, "capacities", "increasing integers >= 1", list(self.capacities))
+        require(self.restart_below_mps >= 0, "restart_below_mps", "a number >= 0", self.restart_below_mps)
+
+
+class ProblemLibrary:
+    """MPC problems and their solvers, built on first use and shared by all vehicles.
+
+    CasADi objects are built inside the process that uses them and never pickled.
+    """
+
+    _problems: dict = {}
+    _solvers: dict = {}
+
+    @classmethod
+    def get(cls, vehicle: VehicleParams, fuel: FuelParams, config: MpcConfig, step_s: float, capacity: int,
+            solver: str) -> tuple[MpcProblem, object]:
+        """The problem for ``capacity`` scenarios and its solver named ``solver``."""
+        key = (vehicle, fuel, config.weights, config.smoothing, config.horizon_steps, step_s, capacity)
+        if key not in cls._problems:
+            cls._problems[key] = MpcProblem(vehicle, fuel, config.weights, config.smoothing,
+                                            config.horizon_steps, step_s, capacity)
+        options = {"continuation": config.continuation_mps2} if solver == "sqp" else {}
+        solver_key = (key, solver, tuple(options.items()))
+        if solver_key not in cls._solvers:
+            cls._solvers[solver_key] = make_solver(solver, cls._problems[key], **options)
+        return cls._problems[key], cls._solvers[solver_key]
+
+
+class MpcController:
+    """One vehicle's MPC controller of kind ``kind`` (one of :data:`MPC_CONTROLLERS`).
+
+    Parameters
+    ----------
+    kind : str
+    vehicle, fuel : VehicleParams, FuelParams
+    config : MpcConfig
+    target : TargetSpeedConfig
+    error_model : ErrorModel
+        What the controller assumes about future errors.
+    bins : ErrorBins
+        Bins in which the measured error is read (the tree's root).
+    step_s : float
+    fallback : GlosaController
+        Safe rules used when the solvers fail.
+    estimator : TransitionEstimator, optional
+        Learns the driver's chain from the measured error bins; every step the error
+        model (if it uses a chain) plans with the current estimate.
+    """
+
+    def __init__(self, kind: str, vehicle: VehicleParams, fuel: FuelParams, config: MpcConfig,
+                 target: TargetSpeedConfig, error_model: ErrorModel, bins: ErrorBins, step_s: float,
+                 fallback: GlosaController, estimator: TransitionEstimator | None = None):
+        require(kind in MPC_CONTROLLERS, "controller", "one of " + ", ".join(MPC_CONTROLLERS), kind)
+        self.kind, self.vehicle, self.fuel, self.config = kind, vehicle, fuel, config
+        self.target_config, self.error_model, self.bins, self.step_s = target, error_model, bins, step_s
+        self.fallback, self.estimator = fallback, estimator
+        self.discount = config.discount_per_step if kind in config.discounted else 0.0
+        self._previous: np.ndarray | None = None
+        self.recorder = None  # optional callable(problem_data, scenarios) for benchmarks
+
+    def forget_plan(self) -> None:
+        """Start the next solve cold (no warm start from a previous plan)."""
+        self._previous = None
+
+    def advise(self, obs: Observation) -> Advice:
+        M, dt = self.config.horizon_steps, self.step_s
+        target, line, closed = self._target_and_stop_line(obs)
+        lead_s = lead_v = None
+        if obs.predecessor is not None:
+            lead_s, lead_v = obs.predecessor.predicted(obs.time_s + dt * np.arange(1, M + 1))
+        root = self.bins.zero_bin if obs.last_error_mps2 is None else int(self.bins.bin_of(obs.last_error_mps2))
+        if self.estimator is not None and obs.last_error_mps2 is not None:
+            self.estimator.update(root)
+            if hasattr(self.error_model, "update_chain"):
+                self.error_model.update_chain(self.estimator.chain())
+        scenarios = self._fit_capacity(self.error_model.scenarios(obs.step, root, M))
+        data = ProblemData(obs.position_m, obs.speed_mps, target, lead_s, lead_v, line, closed,
+                           scenarios.errors_mps2, scenarios.weights, self.discount)
+        if self.recorder is not None:
+            self.recorder(data, scenarios)
+        result, solve_ms, events = self._solve(data, scenarios.size, obs.speed_mps)
+        if result is None:
+            return self._fall_back(obs, target, solve_ms, scenarios.size, events)
+        self._previous = result.controls_mps2
+        return Advice(control_mps2=float(result.controls_mps2[0]), target_speed_mps=target,
+                      plan=self._expected_plan(obs, result.controls_mps2, scenarios), solve_ms=solve_ms,
+                      scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
+                      events=tuple(events))
+
+    def _target_and_stop_line(self, obs: Observation):
+        """Eq. 4 target, the stop line, and which planned states must stay behind it."""
+        M, dt, vp = self.config.horizon_steps, self.step_s, self.vehicle
+        if obs.spat is None:
+            return vp.v_max_mps, obs.position_m + 1e4, np.zeros(M, dtype=bool)
+        distance = obs.spat.stop_line_m - obs.position_m
+        aim = target_speed(distance, obs.speed_mps, obs.spat.green_windows(), vp.v_min_mps, vp.v_max_mps,
+                           self.target_config)
+        if aim.crosses_now:
+            closed = np.zeros(M, dtype=bool)
+        else:
+            opens = aim.window.opens_s if aim.window is not None else np.inf
+            # the state after step j is at (j + 1) dt; keeping it behind the line up to the first
+            # state at or after the green opens guarantees no crossing before the green
+            closed = dt * np.arange(M) < opens
+        return aim.speed_mps, obs.spat.stop_line_m, closed
+
+    def _fit_capacity(self, scenarios: Scenarios) -> Scenarios:
+        """Keep the most probable scenarios if there are more than the largest capacity."""
+        limit = self.config.capacities[-1]
+        if scenarios.size <= limit:
+            return scenarios
+        keep = np.argsort(-scenarios.weights, kind="stable")[:limit]
+        w = scenarios.weights[keep]
+        covered = None if scenarios.covered_probability is None else scenarios.covered_probability * w.sum()
+        return Scenarios(scenarios.errors_mps2[keep], w / w.sum(), covered)
+
+    def _solve(self, data: ProblemData, count: int, speed_mps: float):
+        """Solve with the configured solver, the standstill restart, and the reference as backup."""
+        capacity = next(c for c in self.config.capacities if c >= count)
+        events, solve_ms = [], 0.0
+        for solver_name in dict.fromkeys((self.config.solver, "ipopt")):
+            problem, solver = ProblemLibrary.get(self.vehicle, self.fuel, self.config, self.step_s, capacity,
+                                                 solver_name)
+            params = problem.pack(data)
+            lower, upper = problem.control_bounds(data.errors_mps2)
+            start = np.zeros(problem.horizon) if self._previous is None else \
+                np.append(self._previous[1:], self._previous[-1])
+            starts = [start]
+            if speed_mps < self.config.restart_below_mps:
+                starts.append(np.ones(problem.horizon))
+            best: SolveResult | None = None
+            for x0 in starts:
+                result = solver.solve(params, lower, upper, x0)
+                solve_ms += result.solve_ms
+                if result.success and (best is None or result.objective < best.objective):
+                    best = result
+            if best is not None:
+                return best, solve_ms, events
+            events.append(f"{solver_name} failed: {result.status}")
+        return None, solve_ms, events
+
+    def _fall_back(self, obs: Observation, target: float, solve_ms: float, count: int, events: list) -> Advice:
+        safe = self.fallback.advise(obs).control_mps2
+        if self._previous is not None and self._previous.size > 1:
+            self._previous = self._previous[1:]
+            control = min(float(self._previous[0]), safe)
+            events.append("fallback: shifted previous plan, capped by safe stopping")
+        else:
+            self._previous = None
+            control = safe
+            events.append("fallback: safe stopping rules")
+        return Advice(control_mps2=control, target_speed_mps=target, solve_ms=solve_ms, scenarios=count,
+                      fallback=True, events=tuple(events))
+
+    def _expected_plan(self, obs: Observation, controls: np.ndarray, scenarios: Scenarios) -> Plan:
+        """The trajectory this controller expects: its scenarios' exact Eq. 1 rollouts, probability-weighted.
+
+        This is what the vehicle behind receives over V2V, so an oracle or an SMPC shares what it
+        expects the erring driver to do, not what a perfect driver would.
+        """
+        M, dt, vp = controls.size, self.step_s, self.vehicle
+        s = np.full(scenarios.size, obs.position_m)
+        v = np.full(scenarios.size, obs.speed_mps)
+        positions, speeds = [obs.position_m], [obs.speed_mps]
+        applied = np.clip(controls[None, :] + scenarios.errors_mps2, vp.u_min_mps2, vp.u_max_mps2)
+        for j in range(M):
+            s, v = vehicle_step(s, v, applied[:, j], dt, vp, EXACT)
+            positions.append(float(scenarios.weights @ s))
+            speeds.append(float(scenarios.weights @ v))
+        return Plan(obs.time_s + dt * np.arange(M + 1), np.array(positions), np.array(speeds), controls.copy())

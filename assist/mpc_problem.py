@@ -1,0 +1,214 @@
+"""The scenario MPC problem of Eq. 3 and Eq. 7, built once in CasADi.
+
+One advised control sequence u(k..k+M-1) is shared by every scenario, as in the paper.
+Scenario l applies u + omega_l and is rolled out with the model of ``sim`` (Eq. 1, Eq. 2)
+under smoothed ops. The cost is the probability-weighted sum over scenarios of, at each
+step j = 0..M-1 (state x_j before and x_{j+1} after the step's control):
+
+* ``c1 fuel(v_j, u^f_j) / (v_j + 1 m/s)``: fuel per metre (the +1 m/s guards v = 0);
+* ``c2(gap) max(0, R)^2`` with ``R = S0 + t_hd (v_i - v_j) + (s_i - s_j)`` of Eq. 3 at
+  x_{j+1}, ``c2(gap) = c2 (1 - tanh((gap - S0) / (2 * gap_scale)))``, which is
+  ``2 c2 / (1 + exp((gap - S0) / gap_scale))`` written without overflow;
+* ``c3 (v_{j+1} - v_target)^2``;
+* ``c4 / (1 + alpha j) (u^f_j)^2``, the discounted effort of Eq. 7 (alpha = 0 gives Eq. 3);
+* ``w_stop max(0, s_{j+1} - (line - margin))^2`` on steps before the planned green.
+
+Speeds stay in [v_min, v_max] in every scenario: v >= 0 by the (smoothed) floor of Eq. 1
+and ``v <= v_max`` as constraints. Bounds on u^f = u + omega in every scenario are box
+bounds on u, passed at solve time. Parameters are packed into one vector, so the NLP is
+built once per scenario capacity and reused for every solve.
+"""
+
+from dataclasses import dataclass, replace
+
+import casadi as ca
+import numpy as np
+
+from assist.smoothing import SmoothOps, smooth_positive
+from sim.fuel import fuel_rate_mlps
+from sim.params import FuelParams, VehicleParams
+from sim.validation import require
+from sim.vehicle import step as vehicle_step
+
+
+@dataclass(frozen=True)
+class MpcWeights:
+    """Weights and shapes of the MPC cost; the paper omits them (DESIGN 3.5 gives these).
+
+    Attributes
+    ----------
+    fuel_per_m : float
+        c1, on fuel per metre in ml/m.
+    gap : float
+        c2, on the squared gap violation R (m^2).
+    speed : float
+        c3, on the squared deviation from the target speed ((m/s)^2).
+    control : float
+        c4, on the squared applied control ((m/s^2)^2).
+    standstill_gap_m, time_headway_s : float
+        S0 and t_hd of R (Eq. 3).
+    gap_scale_m : float
+        How fast c2(gap) fades as the gap grows beyond S0.
+    stop_line_weight : float
+        Weight of the soft stop-line term.
+    stop_line_margin_m : float
+        The plan stops this far before the line while it is red.
+    """
+
+    fuel_per_m: float = 10.0
+    gap: float = 1.0
+    speed: float = 0.5
+    control: float = 1.0
+    standstill_gap_m: float = 10.0
+    time_headway_s: float = 1.5
+    gap_scale_m: float = 5.0
+    stop_line_weight: float = 100.0
+    stop_line_margin_m: float = 1.0
+
+    def __post_init__(self):
+        for name in ("fuel_per_m", "gap", "speed", "control", "stop_line_weight", "stop_line_margin_m",
+                     "standstill_gap_m", "time_headway_s"):
+            require(getattr(self, name) >= 0, name, "a number >= 0", getattr(self, name))
+        require(self.gap_scale_m > 0, "gap_scale_m", "a number > 0", self.gap_scale_m)
+
+
+@dataclass(frozen=True, eq=False)
+class ProblemData:
+    """The numbers of one solve.
+
+    Attributes
+    ----------
+    position_m, speed_mps : float
+        Current state.
+    target_speed_mps : float
+        Eq. 4 target.
+    leader_positions_m, leader_speeds_mps : array (M,) or None
+        The predecessor's predicted state after each step; ``None`` for the leader.
+    stop_line_m : float
+        Position of the next stop line (anything when there is none).
+    closed_steps : array of bool (M,)
+        Steps after which the plan must not be past the line.
+    errors_mps2 : array (K, M)
+        Error path of each scenario.
+    weights : array (K,)
+        Scenario probabilities, summing to 1.
+    discount_per_step : float
+        alpha of Eq. 7; 0 gives the undiscounted Eq. 3.
+    """
+
+    position_m: float
+    speed_mps: float
+    target_speed_mps: float
+    leader_positions_m: np.ndarray | None
+    leader_speeds_mps: np.ndarray | None
+    stop_line_m: float
+    closed_steps: np.ndarray
+    errors_mps2: np.ndarray
+    weights: np.ndarray
+    discount_per_step: float
+
+
+class MpcProblem:
+    """The NLP of Eq. 3/Eq. 7 for up to ``capacity`` scenarios, as CasADi expressions.
+
+    The cost and speeds of one scenario are one CasADi function, :attr:`scenario`; the NLP
+    weighs it over the scenarios either expanded into one expression graph (fast to
+    evaluate at small capacities) or mapped over the scenarios (small generated code, so
+    it can be compiled at large capacities).
+
+    Parameters
+    ----------
+    vehicle, fuel : VehicleParams, FuelParams
+    weights : MpcWeights
+    smoothing : SmoothOps
+    horizon : int
+        M, the number of control steps.
+    step_s : float
+        Delta t.
+    capacity : int
+        Maximum number of scenarios; fewer are padded with weight 0.
+    """
+
+    HEAD = 7
+    """Scalars at the head of the parameter vector; the last is the zeta width sigma."""
+    SIGMA = 6
+
+    def __init__(self, vehicle: VehicleParams, fuel: FuelParams, weights: MpcWeights, smoothing: SmoothOps,
+                 horizon: int, step_s: float, capacity: int):
+        self.vehicle, self.fuel, self.weights, self.smoothing = vehicle, fuel, weights, smoothing
+        self.horizon, self.step_s, self.capacity = horizon, step_s, capacity
+        self.n_common = self.HEAD + 3 * horizon
+        self.n_params = self.n_common + capacity * (horizon + 1)
+        u = ca.SX.sym("u", horizon)
+        common = ca.SX.sym("common", self.n_common)
+        errors = ca.SX.sym("errors", horizon)
+        cost, speeds = self._scenario_terms(u, common, errors)
+        self.scenario = ca.Function("mpc_scenario", [u, common, errors], [cost, speeds],
+                                    ["u", "common", "errors"], ["cost", "speeds"])
+
+    def _scenario_terms(self, u, common, errors):
+        """Cost and the M speeds of one scenario whose error path is ``errors``."""
+        M, H, w, dt = self.horizon, self.HEAD, self.weights, self.step_s
+        s0, v0, v_target, has_leader, line, alpha, sigma = (common[i] for i in range(H))
+        lead_s, lead_v, closed = common[H:H + M], common[H + M:H + 2 * M], common[H + 2 * M:H + 3 * M]
+        ops = replace(self.smoothing, zeta_width_mps2=sigma)  # a parameter, for continuation in sigma
+        s, v, cost, speeds = s0, v0, 0, []
+        for j in range(M):
+            uf = u[j] + errors[j]
+            fuel_rate = fuel_rate_mlps(v, uf, self.vehicle, self.fuel, ops)
+            s_next, v_next = vehicle_step(s, v, uf, dt, self.vehicle, ops)
+            gap = lead_s[j] - s_next
+            r = w.standstill_gap_m + w.time_headway_s * (v_next - lead_v[j]) - gap
+            c2 = w.gap * (1.0 - ca.tanh((gap - w.standstill_gap_m) / (2.0 * w.gap_scale_m)))
+            overrun = smooth_positive(s_next - (line - w.stop_line_margin_m), 0.05)
+            cost += (w.fuel_per_m * fuel_rate / (v + 1.0)
+                     + has_leader * c2 * smooth_positive(r, 0.1) ** 2
+                     + w.speed * (v_next - v_target) ** 2
+                     + w.control / (1.0 + alpha * j) * uf * uf
+                     + closed[j] * w.stop_line_weight * overrun ** 2)
+            speeds.append(v_next)
+            s, v = s_next, v_next
+        return cost, ca.vertcat(*speeds)
+
+    def nlp(self, mapped: bool = False) -> dict:
+        """The NLP ``{x, p, f, g}``: x = u, g = every scenario's speeds (scenario-major).
+
+        ``mapped`` builds it as an MX graph that maps :attr:`scenario` over the scenarios;
+        otherwise every scenario is expanded into one SX graph.
+        """
+        M, K, nc = self.horizon, self.capacity, self.n_common
+        sym = ca.MX.sym if mapped else ca.SX.sym
+        u, p = sym("u", M), sym("p", self.n_params)
+        common, errors = p[:nc], ca.reshape(p[nc:nc + K * M], M, K)  # column l is scenario l
+        probs = p[nc + K * M:]
+        if mapped:
+            costs, speeds = self.scenario.map(K, "serial")(u, ca.repmat(common, 1, K), errors)
+            return {"x": u, "p": p, "f": ca.mtimes(costs, probs), "g": ca.vec(speeds)}
+        terms = [self.scenario(u, common, errors[:, l]) for l in range(K)]
+        return {"x": u, "p": p, "f": sum(probs[l] * terms[l][0] for l in range(K)),
+                "g": ca.vertcat(*(t[1] for t in terms))}
+
+    def pack(self, data: ProblemData) -> np.ndarray:
+        """The parameter vector of ``data``, padding unused scenarios with weight 0."""
+        M, K = self.horizon, self.capacity
+        errors, weights = np.atleast_2d(np.asarray(data.errors_mps2, dtype=float)), np.asarray(data.weights, float)
+        n = errors.shape[0]
+        if n > K:
+            raise ValueError(f"{n} scenarios exceed the problem's capacity of {K}")
+        padded = np.empty((K, M))
+        padded[:n] = errors
+        padded[n:] = errors[0]  # copies of a real scenario: no new constraints, no weight
+        probs = np.zeros(K)
+        probs[:n] = weights
+        has_leader = data.leader_positions_m is not None
+        lead_s = data.leader_positions_m if has_leader else np.full(M, data.position_m + 1e4)
+        lead_v = data.leader_speeds_mps if has_leader else np.zeros(M)
+        head = [data.position_m, data.speed_mps, data.target_speed_mps, float(has_leader), data.stop_line_m,
+                data.discount_per_step, self.smoothing.zeta_width_mps2]
+        return np.concatenate([head, lead_s, lead_v, np.asarray(data.closed_steps, dtype=float),
+                               padded.ravel(), probs])
+
+    def control_bounds(self, errors_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Box bounds on u that keep u + omega within [u_min, u_max] in every scenario."""
+        errors = np.atleast_2d(errors_mps2)
+        return (self.vehicle.u_min_mps2 - errors.min(axis=0), self.vehicle.u_max_mps2 - errors.max(axis=0))

@@ -1,0 +1,128 @@
+"""Offline fits of driver profiles from recorded error sequences, with diagnostics.
+
+Input is a list of runs, each a sequence of error bins at the control step; transitions
+are counted only within a run. The profile's Q is the Dirichlet posterior mean, with a
+95% credible interval per cell (see :mod:`drivermodel.estimation`). Diagnostics:
+
+* **first order against iid**: a likelihood-ratio (G^2) test of the Markov chain against
+  independent errors with the same marginal; a small p-value says the errors do carry
+  memory, which is what a scenario tree exploits;
+* **homogeneity**: G^2 tests that the first and second halves (and, with several runs,
+  the runs) share one chain; a small p-value says the driver changed;
+* **held-out log-likelihood**: the chain fitted on the first 80% of every run, scored
+  per transition on the last 20%, beside iid and the prior's chain.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from drivermodel.bins import ErrorBins
+from drivermodel.chain import MarkovChain
+from drivermodel.estimation import DirichletPrior, credible_intervals, posterior_mean
+from drivermodel.profile import DriverProfile, now_iso
+from sim import software_version
+
+HELD_OUT_FRACTION = 0.2
+
+
+@dataclass(frozen=True)
+class GTest:
+    """A likelihood-ratio test: statistic G^2, degrees of freedom, p-value."""
+
+    g2: float
+    df: int
+    p_value: float
+
+    def to_json(self) -> dict:
+        return {"g2": self.g2, "df": self.df, "p_value": self.p_value}
+
+
+def transition_counts(runs: list[np.ndarray], n: int) -> np.ndarray:
+    """Counts of transitions a -> b within each run (never across runs)."""
+    counts = np.zeros((n, n))
+    for run in runs:
+        run = np.asarray(run, dtype=np.int64)
+        if run.size >= 2:
+            np.add.at(counts, (run[:-1], run[1:]), 1.0)
+    return counts
+
+
+def _g_statistic(observed: np.ndarray, expected: np.ndarray) -> float:
+    mask = observed > 0
+    return float(2.0 * np.sum(observed[mask] * np.log(observed[mask] / expected[mask])))
+
+
+def markov_against_iid(counts: np.ndarray) -> GTest:
+    """G^2 test of first-order dependence: are next-bin frequencies the same from every row?"""
+    rows, cols = counts.sum(axis=1), counts.sum(axis=0)
+    total = counts.sum()
+    if total == 0:
+        return GTest(0.0, 0, 1.0)
+    expected = np.outer(rows, cols) / total
+    df = max(int((rows > 0).sum() - 1) * int((cols > 0).sum() - 1), 0)
+    g2 = _g_statistic(counts, expected)
+    return GTest(g2, df, float(stats.chi2.sf(g2, df)) if df > 0 else 1.0)
+
+
+def homogeneity(groups: list[np.ndarray]) -> GTest:
+    """G^2 test that several count matrices come from one chain."""
+    pooled = sum(groups)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        q = np.where(pooled.sum(axis=1, keepdims=True) > 0, pooled / pooled.sum(axis=1, keepdims=True), 0.0)
+    g2, df = 0.0, 0
+    for a in range(pooled.shape[0]):
+        present = [g for g in groups if g[a].sum() > 0]
+        support = int((pooled[a] > 0).sum())
+        df += max(len(present) - 1, 0) * max(support - 1, 0)
+        for g in present:
+            g2 += _g_statistic(g[a], g[a].sum() * q[a])
+    return GTest(g2, df, float(stats.chi2.sf(g2, df)) if df > 0 else 1.0)
+
+
+def held_out_loglik(runs: list[np.ndarray], n: int, prior: DirichletPrior) -> dict:
+    """Mean log-likelihood per held-out transition of the fitted chain, of iid and of the prior's chain."""
+    train, test = [], []
+    for run in runs:
+        cut = int(round(len(run) * (1.0 - HELD_OUT_FRACTION)))
+        train.append(run[:cut])
+        test.append(run[max(cut - 1, 0):])  # its first transition starts where training ends
+    fitted = posterior_mean(transition_counts(train, n), prior)
+    marginal = np.bincount(np.concatenate(train).astype(int), minlength=n) + 0.5 if train else np.ones(n)
+    marginal = marginal / marginal.sum()
+    prior_q = prior.concentration / prior.concentration.sum(axis=1, keepdims=True)
+    counts = transition_counts(test, n)
+    m = counts.sum()
+    if m == 0:
+        return {"transitions": 0, "chain": None, "iid": None, "prior": None}
+    score = lambda q: float(np.sum(counts * np.log(q)) / m)
+    return {"transitions": int(m), "chain": score(fitted), "iid": score(np.tile(marginal, (n, 1))),
+            "prior": score(prior_q)}
+
+
+def fit_profile(runs: list[np.ndarray], bins: ErrorBins, prior: DirichletPrior, driver_id: str,
+                sources: list[str], out_of_range: int = 0, level: float = 0.95) -> DriverProfile:
+    """A driver profile fitted from runs of error bins, its diagnostics in ``extra["diagnostics"]``."""
+    n = bins.size
+    runs = [np.asarray(r, dtype=np.int64) for r in runs if len(r) > 0]
+    counts = transition_counts(runs, n)
+    lower, upper = credible_intervals(counts, prior, level)
+    halves = [transition_counts([r[: len(r) // 2] for r in runs], n),
+              transition_counts([r[len(r) // 2:] for r in runs], n)]
+    diagnostics = {
+        "transitions": int(counts.sum()),
+        "runs": len(runs),
+        "out_of_range_errors": int(out_of_range),
+        "visits_per_row": counts.sum(axis=1).astype(int).tolist(),
+        "markov_vs_iid": markov_against_iid(counts).to_json(),
+        "homogeneity_halves": homogeneity(halves).to_json(),
+        "homogeneity_runs": homogeneity([transition_counts([r], n) for r in runs]).to_json()
+        if len(runs) > 1 else None,
+        "held_out_loglik_per_transition": held_out_loglik(runs, n, prior),
+    }
+    return DriverProfile(
+        driver_id=driver_id, bins=bins, chain=MarkovChain(posterior_mean(counts, prior)), counts=counts.astype(int),
+        prior=prior.to_json(), n_samples=int(sum(len(r) for r in runs)), lower=lower, upper=upper,
+        sources=sources, created=now_iso(), software_version=software_version(), interval_level=level,
+        extra={"diagnostics": diagnostics, "illustrative": False, "measured": True})

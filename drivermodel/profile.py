@@ -1,0 +1,229 @@
+"""Driver profiles: a driver's error bins and Markov chain, as JSON (DESIGN 4).
+
+Schema ``driverloop.profile/1``::
+
+    {"schema": "driverloop.profile/1", "driver_id": str,
+     "bins": {"values_mps2": [...], "edges_mps2": [...]},
+     "Q": [[...]], "counts": [[...]], "prior": {...}, "n_samples": int,
+     "intervals": {"level": 0.95, "lower": [[...]], "upper": [[...]]},
+     "sources": [...], "created": str, "software_version": str, ...}
+
+Loading validates every field and raises :class:`ProfileError` naming the field;
+profiles are JSON only, never pickle or eval. Extra fields (``description``,
+``illustrative``, ``diagnostics``) are kept as they are.
+"""
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from drivermodel.bins import ErrorBins
+from drivermodel.chain import MarkovChain
+from driverloop_data import resource
+from sim import software_version
+from sim.validation import InvalidField
+
+SCHEMA = "driverloop.profile/1"
+SHIPPED_PROFILES = ("paper-scenario-1", "paper-scenario-2", "heavy-footed", "over-correcting", "persistent")
+REQUIRED = ("schema", "driver_id", "bins", "Q", "counts", "prior", "n_samples", "intervals", "sources", "created",
+            "software_version")
+
+
+class ProfileError(ValueError):
+    """A profile file that cannot be read; the message is one line naming the file and field."""
+
+
+@dataclass(frozen=True, eq=False)
+class DriverProfile:
+    """A driver's error model with its evidence.
+
+    Attributes
+    ----------
+    driver_id : str
+    bins : ErrorBins
+    chain : MarkovChain
+        Q, the posterior-mean transition matrix.
+    counts : array (n, n)
+        Observed transitions a -> b.
+    prior : dict
+        How the prior was formed (``kind``, ``strength``, and its ``matrix``).
+    n_samples : int
+        Error samples the profile was fitted from.
+    lower, upper : array (n, n)
+        Credible interval of each entry of Q, at ``interval_level``.
+    sources : list of str
+        What it was fitted from.
+    created, software_version : str
+    extra : dict
+        Further fields, kept as they are (description, illustrative, diagnostics...).
+    """
+
+    driver_id: str
+    bins: ErrorBins
+    chain: MarkovChain
+    counts: np.ndarray
+    prior: dict
+    n_samples: int
+    lower: np.ndarray
+    upper: np.ndarray
+    sources: list
+    created: str
+    software_version: str
+    interval_level: float = 0.95
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return {
+            "schema": SCHEMA,
+            "driver_id": self.driver_id,
+            "bins": {"values_mps2": self.bins.values_mps2.tolist(), "edges_mps2": self.bins.edges_mps2.tolist()},
+            "Q": self.chain.transition.tolist(),
+            "counts": np.asarray(self.counts).tolist(),
+            "prior": self.prior,
+            "n_samples": int(self.n_samples),
+            "intervals": {"level": self.interval_level, "lower": self.lower.tolist(), "upper": self.upper.tolist()},
+            "sources": list(self.sources),
+            "created": self.created,
+            "software_version": self.software_version,
+            **self.extra,
+        }
+
+
+def now_iso() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def known_profile(bins: ErrorBins, chain: MarkovChain, driver_id: str, sources: list, **extra) -> DriverProfile:
+    """A profile whose Q is given, not estimated: no counts, intervals collapsed onto Q."""
+    q = chain.transition
+    return DriverProfile(driver_id, bins, chain, np.zeros_like(q, dtype=int), {"kind": "none"}, 0, q.copy(),
+                         q.copy(), sources, now_iso(), software_version(), extra=extra)
+
+
+def profile_path(name_or_path: str | os.PathLike) -> Path:
+    """A shipped profile by name (e.g. ``paper-scenario-1``), or the path given."""
+    if str(name_or_path) in SHIPPED_PROFILES:
+        return Path(str(resource(f"profiles/{name_or_path}.json")))
+    return Path(name_or_path)
+
+
+def load_profile(name_or_path: str | os.PathLike) -> DriverProfile:
+    """Read and validate a profile; raises :class:`ProfileError` with a one-line message."""
+    path = profile_path(name_or_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ProfileError(f"{path}: no such profile file") from None
+    except (IsADirectoryError, UnicodeDecodeError, PermissionError) as exc:
+        raise ProfileError(f"{path}: cannot read the profile ({type(exc).__name__})") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ProfileError(f"{path}: not JSON ({exc})") from None
+    try:
+        return parse_profile(doc)
+    except InvalidField as exc:
+        raise ProfileError(f"{path}: '{exc.field}': expected {exc.expected}"
+                           + ("" if exc.got is None else f", got {_short(exc.got)}")) from None
+
+
+def parse_profile(doc) -> DriverProfile:
+    """A profile from its parsed JSON; raises :class:`InvalidField` naming the field."""
+    if not isinstance(doc, dict):
+        raise InvalidField("(top level)", "a JSON object")
+    for name in REQUIRED:
+        if name not in doc:
+            raise InvalidField(name, "a field present (it is missing)")
+    if doc["schema"] != SCHEMA:
+        raise InvalidField("schema", f"'{SCHEMA}'", doc["schema"])
+    if not isinstance(doc["driver_id"], str) or not doc["driver_id"]:
+        raise InvalidField("driver_id", "a non-empty string", doc["driver_id"])
+    bins_doc = doc["bins"]
+    if not isinstance(bins_doc, dict) or "values_mps2" not in bins_doc or "edges_mps2" not in bins_doc:
+        raise InvalidField("bins", "an object with values_mps2 and edges_mps2")
+    values = _numbers(bins_doc["values_mps2"], "bins.values_mps2", ndim=1)
+    try:
+        bins = ErrorBins(values)
+    except InvalidField as exc:
+        raise InvalidField("bins.values_mps2", exc.expected, exc.got) from None
+    edges = _numbers(bins_doc["edges_mps2"], "bins.edges_mps2", ndim=1)
+    if edges.shape != bins.edges_mps2.shape or not np.allclose(edges, bins.edges_mps2, atol=1e-9):
+        raise InvalidField("bins.edges_mps2", "the outer values and the midpoints between values",
+                           edges.tolist())
+    n = bins.size
+    q = _numbers(doc["Q"], "Q", ndim=2)
+    if q.shape != (n, n):
+        raise InvalidField("Q", f"a {n}x{n} matrix to match the bins", list(q.shape))
+    try:
+        chain = MarkovChain(q)
+    except InvalidField as exc:
+        raise InvalidField("Q", exc.expected, exc.got) from None
+    counts = _numbers(doc["counts"], "counts", ndim=2)
+    if counts.shape != (n, n) or np.any(counts < 0):
+        raise InvalidField("counts", f"a {n}x{n} matrix of non-negative counts", list(counts.shape))
+    if not isinstance(doc["prior"], dict):
+        raise InvalidField("prior", "an object", doc["prior"])
+    n_samples = doc["n_samples"]
+    if isinstance(n_samples, bool) or not isinstance(n_samples, int) or n_samples < 0:
+        raise InvalidField("n_samples", "an integer >= 0", n_samples)
+    intervals = doc["intervals"]
+    if not isinstance(intervals, dict) or "lower" not in intervals or "upper" not in intervals:
+        raise InvalidField("intervals", "an object with lower and upper")
+    lower = _numbers(intervals["lower"], "intervals.lower", ndim=2)
+    upper = _numbers(intervals["upper"], "intervals.upper", ndim=2)
+    for name, a in (("intervals.lower", lower), ("intervals.upper", upper)):
+        if a.shape != (n, n) or np.any((a < 0) | (a > 1)):
+            raise InvalidField(name, f"a {n}x{n} matrix with entries in [0, 1]", list(a.shape))
+    if np.any(lower > upper + 1e-12):
+        raise InvalidField("intervals", "lower <= upper in every cell")
+    level = intervals.get("level", 0.95)
+    if isinstance(level, bool) or not isinstance(level, int | float) or not 0 < level < 1:
+        raise InvalidField("intervals.level", "a number in (0, 1)", level)
+    if not isinstance(doc["sources"], list):
+        raise InvalidField("sources", "a list", doc["sources"])
+    for name in ("created", "software_version"):
+        if not isinstance(doc[name], str):
+            raise InvalidField(name, "a string", doc[name])
+    extra = {k: v for k, v in doc.items() if k not in REQUIRED}
+    return DriverProfile(doc["driver_id"], bins, chain, counts, doc["prior"], n_samples, lower, upper,
+                         list(doc["sources"]), doc["created"], doc["software_version"], float(level), extra)
+
+
+def save_profile(profile: DriverProfile, path: str | os.PathLike) -> Path:
+    """Write a profile atomically (a crash never leaves half a file)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    text = json.dumps(profile.to_json(), indent=2, allow_nan=False) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as handle:
+        handle.write(text)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def _numbers(value, name: str, ndim: int) -> np.ndarray:
+    """A numeric array of ``ndim`` dimensions from JSON lists, rejecting NaN, strings and ragged rows."""
+    expected = "a list of numbers" if ndim == 1 else "a list of equal-length rows of numbers"
+    if not isinstance(value, list) or (ndim == 2 and not all(isinstance(r, list) for r in value)):
+        raise InvalidField(name, expected)
+    flat = value if ndim == 1 else [x for row in value for x in row]
+    if not all(isinstance(x, int | float) and not isinstance(x, bool) for x in flat):
+        raise InvalidField(name, expected)
+    if not all(math.isfinite(x) for x in flat):
+        raise InvalidField(name, "finite numbers (no NaN or infinity)")
+    if ndim == 2 and len({len(r) for r in value}) > 1:
+        raise InvalidField(name, expected)
+    return np.array(value, dtype=float).reshape((len(value), -1) if ndim == 2 else (-1,))
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -1,0 +1,105 @@
+"""``driverloop fit``: recorded sessions or error logs to a driver profile."""
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from drivermodel.bins import ErrorBins
+from drivermodel.estimation import DirichletPrior
+from drivermodel.fitting import fit_profile
+from drivermodel.profile import ProfileError, load_profile, save_profile
+from drivermodel.synthetic import PAPER_TRANSITION
+from sim.validation import InvalidField
+from study.error_logs import input_files, read_runs
+from study.errors import InputError
+
+EXAMPLES = """examples:
+  driverloop fit results/lab/sub-07 --bins -0.3,-0.15,0,0.15,0.3 -o profiles/sub-07.json
+  driverloop fit errors.tsv --bins auto:5 --prior uniform --prior-strength 5 -o driver.json
+  driverloop fit a.parquet b.csv --bins -0.5,-0.2,0,0.2,0.5 --prior profiles/population.json -o driver.json
+"""
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser(
+        "fit", help="fit a driver profile from recorded errors",
+        description="Fit a driver's error bins and transition matrix from session folders or TSV/CSV/Parquet files "
+                    "with a column error_mps2 (or error_bin) and optionally run.",
+        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="session folders or data files")
+    p.add_argument("--bins", required=True, help="bin values v1,v2,... (m/s^2) or auto:K for K quantile bins")
+    p.add_argument("--prior", default="paper", help="paper (the paper's Q), uniform, or a profile file (default paper)")
+    p.add_argument("--prior-strength", type=float, default=10.0,
+                   help="pseudo-observations per row of the prior (default 10)")
+    p.add_argument("--driver-id", help="driver id in the profile (default: the output file's name)")
+    p.add_argument("-o", "--output", type=Path, required=True, help="profile JSON to write")
+    p.set_defaults(run=run)
+
+
+def parse_bins(text: str, errors: np.ndarray | None) -> ErrorBins:
+    """Bins from ``v1,v2,...`` or ``auto:K`` (quantiles of the recorded errors)."""
+    try:
+        if text.startswith("auto:"):
+            k = int(text[5:])
+            if k < 2:
+                raise ValueError
+            if errors is None or errors.size < k:
+                raise InputError(f"--bins {text}: quantile bins need at least {k} continuous errors (error_mps2)")
+            return ErrorBins.from_quantiles(errors, k)
+        return ErrorBins(np.array([float(v) for v in text.split(",")]))
+    except (ValueError, InvalidField):
+        raise InputError(f"--bins {text!r}: expected increasing values v1,v2,... or auto:K with K >= 2") from None
+
+
+def make_prior(text: str, strength: float, n: int) -> DirichletPrior:
+    if strength < 0:
+        raise InputError(f"--prior-strength: expected a number >= 0, got {strength}")
+    if text == "uniform":
+        return DirichletPrior.uniform(n, strength)
+    if text == "paper":
+        if n != len(PAPER_TRANSITION):
+            raise InputError(f"--prior paper: the paper's Q has {len(PAPER_TRANSITION)} bins, these bins are {n}; "
+                             "use --prior uniform or a profile with matching bins")
+        return DirichletPrior.from_matrix(np.array(PAPER_TRANSITION), strength, "paper")
+    try:
+        profile = load_profile(text)
+    except ProfileError as exc:
+        raise InputError(f"--prior: {exc}") from None
+    if profile.bins.size != n:
+        raise InputError(f"--prior {text}: its Q has {profile.bins.size} bins, these bins are {n}")
+    return DirichletPrior.from_matrix(profile.chain.transition, strength, f"profile:{profile.driver_id}")
+
+
+def run(args) -> int:
+    files = input_files(args.inputs)
+    runs = []
+    for path in tqdm(files, desc="reading", unit="file", file=sys.stderr, disable=None):
+        runs += read_runs(path)
+    continuous = [r.errors_mps2 for r in runs if r.errors_mps2 is not None]
+    bins = parse_bins(args.bins, np.concatenate(continuous) if continuous else None)
+    sequences, out_of_range = [], 0
+    for r in runs:
+        if r.errors_mps2 is not None:
+            sequences.append(np.asarray(bins.bin_of(r.errors_mps2)))
+            out_of_range += int(bins.out_of_range(r.errors_mps2).sum())
+        else:
+            if r.bins.max() >= bins.size:
+                raise InputError(f"{r.source}: 'error_bin' {int(r.bins.max())} is beyond the {bins.size} bins given")
+            sequences.append(r.bins)
+    if sum(len(s) for s in sequences) < 2:
+        raise InputError("the inputs hold fewer than two error samples: nothing to fit")
+    prior = make_prior(args.prior, args.prior_strength, bins.size)
+    profile = fit_profile(sequences, bins, prior, args.driver_id or args.output.stem,
+                          sources=[str(f) for f in files], out_of_range=out_of_range)
+    save_profile(profile, args.output)
+    d = profile.extra["diagnostics"]
+    print(f"fitted {profile.driver_id}: {profile.n_samples} samples, {d['transitions']} transitions in "
+          f"{d['runs']} runs, {out_of_range} errors beyond the bins (put in the end bins)")
+    print(f"first order vs iid: G2 = {d['markov_vs_iid']['g2']:.1f}, df {d['markov_vs_iid']['df']}, "
+          f"p = {d['markov_vs_iid']['p_value']:.3g}; homogeneity of halves: p = "
+          f"{d['homogeneity_halves']['p_value']:.3g}")
+    print(f"wrote {args.output}")
+    return 0

@@ -1,0 +1,120 @@
+"""Pedal and joystick calibration, stored per device GUID in a JSON file.
+
+A calibration maps raw axis values to pedal positions: each pedal has an axis, its
+released and fully pressed raw values (their order gives the inversion), and a deadzone
+near release. :func:`calibrate_from_samples` derives one from axis samples taken while
+the participant releases everything, then presses each pedal fully, which is what
+``driverloop calibrate`` walks them through.
+"""
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from sim.validation import InvalidField, require
+
+DEFAULT_FILE = Path.home() / ".config" / "driverloop" / "calibration.json"
+
+
+@dataclass(frozen=True)
+class AxisCalibration:
+    """One pedal: its axis and raw values when released and fully pressed."""
+
+    axis: int
+    released: float
+    pressed: float
+
+    def __post_init__(self):
+        require(self.axis >= 0, "axis", "an axis index >= 0", self.axis)
+        require(abs(self.pressed - self.released) > 1e-3, "pressed", "a value away from the released one",
+                (self.released, self.pressed))
+
+    def position(self, raw: float, deadzone: float) -> float:
+        """Pedal position in [0, 1]; the first ``deadzone`` of travel reads as released."""
+        x = (raw - self.released) / (self.pressed - self.released)
+        x = (x - deadzone) / (1.0 - deadzone)
+        return float(min(max(x, 0.0), 1.0))
+
+
+@dataclass(frozen=True)
+class DeviceCalibration:
+    """A device's throttle and brake calibration."""
+
+    throttle: AxisCalibration
+    brake: AxisCalibration
+    deadzone: float = 0.05
+
+    def __post_init__(self):
+        require(0.0 <= self.deadzone < 0.5, "deadzone", "a number in [0, 0.5)", self.deadzone)
+        require(self.throttle.axis != self.brake.axis, "brake.axis", "a different axis from the throttle's",
+                self.brake.axis)
+
+    def positions(self, axes: list[float]) -> tuple[float, float]:
+        """Throttle and brake positions in [0, 1] from raw axis values."""
+        return (self.throttle.position(axes[self.throttle.axis], self.deadzone),
+                self.brake.position(axes[self.brake.axis], self.deadzone))
+
+    def to_json(self) -> dict:
+        return {"throttle": vars(self.throttle), "brake": vars(self.brake), "deadzone": self.deadzone}
+
+    @classmethod
+    def from_json(cls, doc: dict) -> "DeviceCalibration":
+        return cls(AxisCalibration(**doc["throttle"]), AxisCalibration(**doc["brake"]), doc.get("deadzone", 0.05))
+
+
+def calibrate_from_samples(released: np.ndarray, throttle_pressed: np.ndarray, brake_pressed: np.ndarray,
+                           deadzone: float = 0.05) -> DeviceCalibration:
+    """A calibration from raw axis samples (rows: samples, columns: axes) of the three poses.
+
+    The throttle's axis is the one that moved most when the throttle was pressed, the
+    brake's the one that moved most (other than the throttle's) when the brake was.
+    """
+    rest = np.median(np.atleast_2d(released), axis=0)
+    throttle = np.median(np.atleast_2d(throttle_pressed), axis=0)
+    brake = np.median(np.atleast_2d(brake_pressed), axis=0)
+    t_axis = int(np.argmax(np.abs(throttle - rest)))
+    moved = np.abs(brake - rest)
+    moved[t_axis] = -1.0
+    b_axis = int(np.argmax(moved))
+    return DeviceCalibration(AxisCalibration(t_axis, float(rest[t_axis]), float(throttle[t_axis])),
+                             AxisCalibration(b_axis, float(rest[b_axis]), float(brake[b_axis])), deadzone)
+
+
+def load_calibrations(path: Path) -> dict[str, DeviceCalibration]:
+    """Calibrations by device GUID; a missing file is no calibrations yet.
+
+    Raises
+    ------
+    ValueError
+        One line naming the file and the device or field at fault.
+    """
+    path = Path(path)
+    if not path.exists():
+        return {}
+    try:
+        doc = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"{path}: expected an object of device GUIDs")
+    out = {}
+    for guid, entry in doc.items():
+        try:
+            out[guid] = DeviceCalibration.from_json(entry)
+        except InvalidField as exc:
+            raise ValueError(f"{path}: device {guid}: {exc}") from None
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"{path}: device {guid}: expected throttle and brake with axis, released, pressed "
+                             f"({type(exc).__name__}: {exc})") from None
+    return out
+
+
+def save_calibration(path: Path, guid: str, calibration: DeviceCalibration) -> None:
+    """Store one device's calibration, keeping the others."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = json.loads(path.read_text()) if path.exists() else {}
+    doc[guid] = calibration.to_json()
+    path.write_text(json.dumps(doc, indent=2) + "\n")

@@ -1,0 +1,387 @@
+"""The live loop of a lab session: human -> simulation -> estimator -> SMPC -> advice.
+
+Physics runs at the frame rate (60 Hz) with the participant's applied control; the
+control step is 0.5 s (30 frames). At the start of step k the session
+
+1. closes step k - 1: its measured error is the mean applied control over the step
+   minus the advice u(k - 1) (from a Kalman estimate when speed is noisy), read into a
+   bin and given to the online estimator;
+2. takes the advice u(k) the planner computed during step k - 1, or, if it is late,
+   the next control of the shifted previous plan (a late solve, logged);
+3. asks the planner for step k + 1, from the state predicted at its start and, when
+   personalising, the current Q-hat.
+
+Headless runs go as fast as they can and wait for every plan (so they are deterministic
+and never late), or pace themselves in real time with ``realtime``.
+"""
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pygame
+
+from assist.glosa import GlosaController
+from assist.target import TargetSpeedConfig, target_speed
+from drivermodel.estimation import TransitionEstimator
+from drivermodel.kalman import AccelerationFilter, applied_control as kalman_applied_control
+from sim.backend import SCALAR
+from sim.fuel import fuel_rate_mlps, miles_per_gallon
+from sim.lights import Road
+from sim.messages import Advice, Observation, V2VMessage
+from sim.metrics import count_collisions
+from sim.vehicle import clip_control, resistance_mps2, step as vehicle_step
+from study.lab.hud import Hud, HudState
+from study.lab.inputs import FrameInput, InputSource, applied_control
+from study.lab.planner import PlannerProcess, PlannerSpec
+from study.lab.protocol import Block
+from study.lab.recorder import RunRecorder
+
+CUE_BAND_MPS2 = 0.15
+"""Applied control within this of the advice reads as "hold"."""
+
+
+@dataclass(frozen=True)
+class LiveSettings:
+    """How a block runs.
+
+    Attributes
+    ----------
+    realtime : bool
+        Pace frames by the wall clock (the lab); otherwise run as fast as possible.
+    frame_rate : int
+    speed_noise_mps : float
+        Noise of the simulated speed sensor; above 0 the applied control is measured by
+        the Kalman filter instead of read from the pedals.
+    screenshot_dir : Path or None
+    screenshot_every_s : float
+        Simulated time between screenshots.
+    population_profile : str
+        The SMPC's starting model.
+    planner_settings : tuple of str
+    noise_seed : int
+    """
+
+    realtime: bool = True
+    frame_rate: int = 60
+    speed_noise_mps: float = 0.0
+    screenshot_dir: Path | None = None
+    screenshot_every_s: float = 20.0
+    population_profile: str = "paper-scenario-1"
+    planner_settings: tuple[str, ...] = ()
+    noise_seed: int = 0
+
+
+@dataclass(frozen=True)
+class BlockResult:
+    """What a block produced, for the summary screen and the session's report."""
+
+    name: str
+    condition: str
+    run: int
+    status: str
+    distance_m: float
+    fuel_ml: float
+    mpg: float
+    rms_error_mps2: float
+    late_solves: int
+    dropped_frames: int
+    frame_ms_p50: float
+    frame_ms_p99: float
+    red_violations: int
+    collisions: int
+    bins: np.ndarray
+
+
+class BlockDrive:
+    """One block driven live. Build it, then :meth:`run` it.
+
+    Parameters
+    ----------
+    block : Block
+    scenario : Scenario
+        The block's road, lights and vehicle.
+    source : InputSource
+    hud : Hud
+    recorder : RunRecorder
+    estimator : TransitionEstimator
+        The participant's online model, carried across blocks.
+    bins : ErrorBins
+        Bins in which errors are measured.
+    settings : LiveSettings
+    lead_gap_m : float
+        A simulated car ahead (0: none).
+    """
+
+    def __init__(self, block: Block, scenario, source: InputSource, hud: Hud, recorder: RunRecorder,
+                 estimator: TransitionEstimator, bins, settings: LiveSettings, lead_gap_m: float):
+        self.block, self.scenario, self.source, self.hud, self.recorder = block, scenario, source, hud, recorder
+        self.estimator, self.bins, self.settings = estimator, bins, settings
+        world = scenario.world
+        self.vp, self.fp, self.step_s = world.vehicle, world.fuel, world.step_s
+        self.frame_s = 1.0 / settings.frame_rate
+        self.frames_per_step = int(round(self.step_s / self.frame_s))
+        self.road = Road(world.road, block.seed, world.fleet.initial_positions_m[0] + 40.0 * block.duration_s + 2e3)
+        self.target_config: TargetSpeedConfig = scenario.controller.target
+        self.s, self.v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
+        self.lead = None
+        if lead_gap_m > 0:
+            self.lead = {"s": self.s + lead_gap_m + world.vehicle.length_m, "v": self.v, "u": 0.0,
+                         "controller": GlosaController(world.vehicle, scenario.controller.glosa, self.target_config)}
+        self.advising = block.condition != "none"
+        self.planner = None
+        self.kalman = AccelerationFilter(self.frame_s, max(settings.speed_noise_mps, 1e-3), initial_speed_mps=self.v) \
+            if settings.speed_noise_mps > 0 else None
+        self.noise = np.random.default_rng([settings.noise_seed, block.seed, 6])
+
+    # -- planner -----------------------------------------------------------------------
+    def prepare(self, planner: PlannerProcess) -> None:
+        """Configure the session's planner for this block (during the instruction screen)."""
+        if not self.advising:
+            return
+        self.planner = planner
+        spec = PlannerSpec(self.block.scenario, self.block.condition, self.settings.population_profile,
+                           self.block.seed, self.settings.planner_settings)
+        planner.configure(spec, self._observation(0, 0.0, self.s, self.v, None))
+
+    def _observation(self, step: int, t: float, s: float, v: float, last_error: float | None) -> Observation:
+        light = self.road.next_light(s)
+        lead = None if self.lead is None else V2VMessage(0, t, self.lead["s"], self.lead["v"])
+        return Observation(vehicle=1, step=step, time_s=t, step_s=self.step_s, position_m=s, speed_mps=v,
+                           spat=light.spat(t) if light is not None else None, predecessor=lead,
+                           last_error_mps2=last_error)
+
+    def _request(self, step: int, t: float, u: float, last_error: float | None) -> None:
+        """Ask for the plan of ``step``, from the state predicted at its start ``t``."""
+        s, v = vehicle_step(self.s, self.v, u, self.step_s, self.vp, SCALAR)
+        personal = self.block.condition == "personalised"
+        self.planner.submit(self._observation(step, t, s, v, last_error),
+                            self.estimator.transition if personal else None)
+
+    # -- the loop ----------------------------------------------------------------------
+    def run(self, should_stop) -> BlockResult:
+        """Drive the block; ``should_stop()`` is polled for a quit request."""
+        rec, block = self.recorder, self.block
+        clock = pygame.time.Clock()
+        self.t, self.frame, self.step, self.step_frames = 0.0, 0, 0, 0
+        self.start_s, self.fuel_ml, self.step_fuel, self.step_applied = self.s, 0.0, 0.0, 0.0
+        self.plan_controls, self.plan_index, self.advice, self.step_state = np.zeros(1), 0, None, None
+        self.last_error, self.errors, self.bins_seen, self.gaps = None, [], [], []
+        self.late = self.dropped = self.violations = 0
+        self.paused, self.help_on, self.notifications, self.uf, self.pedals = None, False, [], 0.0, None
+        frame_ms, next_shot, status = [], 0.0, "complete"
+        rec.event(0.0, "block_start", f"{block.name} ({block.condition})")
+        if self.advising:
+            self._request(0, 0.0, None, plan_from_now=True)
+            self._take_plan(self.planner.wait(), 0)
+        previous_frame = time.perf_counter()
+        while True:
+            if self._handle_events(pygame.event.get()) == "quit" or should_stop():
+                status = "aborted"
+                rec.event(self.t, "quit", "the session was ended")
+                break
+            if self.step_frames == 0 and not self.paused:
+                if self.step_state is not None and self._close_step():
+                    break
+                self._begin_step()
+            self._advance_frame()
+            self._draw()
+            if self.settings.screenshot_dir is not None and self.t >= next_shot:
+                self._screenshot(f"{block.name}_{int(self.t):04d}s")
+                next_shot += self.settings.screenshot_every_s
+            if self.settings.realtime:
+                clock.tick(self.settings.frame_rate)
+            now = time.perf_counter()
+            interval_ms, previous_frame = (now - previous_frame) * 1e3, now
+            frame_ms.append(interval_ms)
+            if self.settings.realtime and interval_ms > 1.5e3 / self.settings.frame_rate:
+                self.dropped += 1
+            rec.frame({"onset_s": self.t, "frame": self.frame,
+                       "throttle": self.pedals.throttle if self.pedals else None,
+                       "brake": self.pedals.brake if self.pedals else None, "applied_control_mps2": self.uf,
+                       "speed_mps": self.v, "position_m": self.s, "frame_ms": interval_ms,
+                       "paused": bool(self.paused)})
+            self.frame += 1
+        if self.planner is not None:
+            self.planner.finish_block()
+        rec.event(self.t, "block_end", status)
+        distance, errors = self.s - self.start_s, self.errors
+        frames = np.array(frame_ms[1:] or [0.0])
+        return BlockResult(
+            name=block.name, condition=block.condition, run=rec.sidecar["run"], status=status, distance_m=distance,
+            fuel_ml=self.fuel_ml, mpg=miles_per_gallon(distance, self.fuel_ml),
+            rms_error_mps2=float(np.sqrt(np.mean(np.square(errors)))) if errors else float("nan"),
+            late_solves=self.late, dropped_frames=self.dropped, frame_ms_p50=float(np.percentile(frames, 50)),
+            frame_ms_p99=float(np.percentile(frames, 99)), red_violations=self.violations,
+            collisions=count_collisions(np.array(self.gaps)) if self.gaps else 0,
+            bins=np.array(self.bins_seen, dtype=np.int64))
+
+    def _handle_events(self, events) -> str | None:
+        """Device changes, pause, help and quit."""
+        for event in events:
+            change = self.source.handle_event(event)
+            if change == "lost":
+                self.paused = "The controller is disconnected: reconnect it to continue."
+                self.recorder.event(self.t, "device_lost", self.source.name)
+                self.notifications.append(["controller disconnected", 0.0])
+            elif change == "returned":
+                self.paused = None
+                self.recorder.event(self.t, "device_returned", self.source.name)
+                self.notifications.append(["controller reconnected", 0.0])
+            elif event.type == pygame.KEYDOWN and event.key == pygame.K_p:
+                self.paused = None if self.paused else "Press P to continue."
+                self.recorder.event(self.t, "pause" if self.paused else "resume", "key P")
+            elif event.type == pygame.KEYDOWN and event.key in (pygame.K_h, pygame.K_F1):
+                self.help_on = not self.help_on
+            elif event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+                return "quit"
+        return None
+
+    def _close_step(self) -> bool:
+        """Record the step that just ended; True when the block is over."""
+        measured = self.step_applied / self.frames_per_step
+        advised = self.step_state["advised_control_mps2"]
+        error = None if advised is None else measured - advised
+        b = None if error is None else int(self.bins.bin_of(error))
+        if b is not None:
+            self.estimator.update(b)
+            self.bins_seen.append(b)
+            self.errors.append(error)
+        self.last_error = error
+        self.recorder.beh({**self.step_state, "applied_control_mps2": measured, "error_mps2": error,
+                           "error_bin": b, "fuel_ml": self.step_fuel})
+        block = self.block
+        return self.t >= block.duration_s - 1e-9 or (block.distance_m > 0 and self.s - self.start_s >= block.distance_m)
+
+    def _begin_step(self) -> None:
+        """Take this step's advice (fresh or shifted) and ask for the next step's."""
+        late = False
+        if self.advising and self.step > 0:
+            fresh = self.planner.poll() if self.settings.realtime else self.planner.wait()
+            if fresh is not None and self.planner.answered_step == self.step:
+                self._take_plan(fresh, self.step)
+            else:  # late: the planner has not answered for this step yet
+                self.plan_index = min(self.plan_index + 1, len(self.plan_controls) - 1)
+                self.late, late = self.late + 1, True
+                self.recorder.event(self.t, "late_solve", f"step {self.step}: the shifted previous plan is used")
+        u = float(self.plan_controls[self.plan_index]) if self.advising else None
+        target, light_info = self._target(self.t)
+        advised_speed = None if u is None else \
+            max(self.v + self.step_s * (u - resistance_mps2(self.v, self.vp)), 0.0)
+        self.step_state = {
+            "onset_s": self.t, "block": self.block.name, "condition": self.block.condition, "step": self.step,
+            "position_m": self.s, "speed_mps": self.v, "advised_control_mps2": u, "target_speed_mps": target,
+            "advised_speed_mps": advised_speed, **light_info,
+            "gap_m": None if self.lead is None else self.lead["s"] - self.s - self.vp.length_m,
+            "solve_ms": None if late or self.advice is None else self.advice.solve_ms, "late_solve": late}
+        if self.advising and not self.planner.pending:
+            self._request(self.step + 1, self.t + self.step_s, u)
+        if self.lead is not None:
+            self._advise_lead()
+        self.step_applied = self.step_fuel = 0.0
+
+    def _take_plan(self, advice: Advice, step: int) -> None:
+        self.advice = advice
+        self.plan_controls = advice.plan.controls_mps2 if advice.plan is not None else np.array([advice.control_mps2])
+        self.plan_index = 0
+
+    def _request(self, step: int, t: float, u: float | None, plan_from_now: bool = False) -> None:
+        """Ask for the plan of ``step``, from the state predicted at its start ``t``."""
+        s, v = (self.s, self.v) if plan_from_now else vehicle_step(self.s, self.v, u, self.step_s, self.vp, SCALAR)
+        personal = self.block.condition == "personalised"
+        self.planner.submit(self._observation(step, t, s, v, self.last_error),
+                            self.estimator.transition if personal else None)
+
+    def _advance_frame(self) -> None:
+        """Read the pedals and integrate one frame (nothing moves while paused)."""
+        advised = self.step_state["advised_control_mps2"] if self.step_state else None
+        frame_input = FrameInput(self.frame, self.t, self.frame_s, self.step, self.step_frames == 0,
+                                 advised if advised is not None else 0.0, self.v)
+        self.pedals = self.source.read(frame_input)
+        if self.pedals is None and not self.paused:
+            self.paused = "The controller is disconnected: reconnect it to continue."
+        if self.paused or self.pedals is None:
+            return
+        self.uf = clip_control(applied_control(self.pedals, self.vp), self.vp)
+        fuel = fuel_rate_mlps(self.v, self.uf, self.vp, self.fp, SCALAR) * self.frame_s
+        self.fuel_ml += fuel
+        self.step_fuel += fuel
+        before = self.s
+        self.s, self.v = vehicle_step(self.s, self.v, self.uf, self.frame_s, self.vp, SCALAR)
+        self.step_applied += self._measured_control(self.uf)
+        for light in self.road.lights_crossed(before, self.s):
+            if str(light.phase_at(self.t)) == "red":
+                self.violations += 1
+                self.recorder.event(self.t, "red_violation", f"light {light.index}")
+        if self.lead is not None:
+            lead = self.lead
+            lead["s"], lead["v"] = vehicle_step(lead["s"], lead["v"], lead["u"], self.frame_s, self.vp, SCALAR)
+            self.gaps.append(lead["s"] - self.s - self.vp.length_m)
+        self.t += self.frame_s
+        self.step_frames = (self.step_frames + 1) % self.frames_per_step
+        if self.step_frames == 0:
+            self.step += 1
+
+    def _draw(self) -> None:
+        advised = self.step_state["advised_control_mps2"] if self.step_state else None
+        cue = None
+        if advised is not None:
+            cue = "ease off" if self.uf > advised + CUE_BAND_MPS2 else \
+                "accelerate" if self.uf < advised - CUE_BAND_MPS2 else "hold"
+        for note in self.notifications:
+            note[1] += self.frame_s
+        self.notifications = [n for n in self.notifications if n[1] < 3.0]
+        light = self.road.next_light(self.s)
+        spat = light.spat(self.t) if light is not None else None
+        travelled = self.s - self.start_s
+        self.hud.draw(HudState(
+            block=f"{self.block.name} ({self.block.condition})", condition=self.block.condition,
+            remaining_s=self.block.duration_s - self.t, speed_mps=self.v,
+            advised_speed_mps=self.step_state["advised_speed_mps"] if self.step_state else None, cue=cue,
+            throttle=self.pedals.throttle if self.pedals else 0.0, brake=self.pedals.brake if self.pedals else 0.0,
+            position_m=self.s, lead_position_m=self.lead["s"] if self.lead else None,
+            light_position_m=spat.stop_line_m if spat else None, light_phase=str(spat.phase) if spat else "none",
+            light_countdown_s=spat.time_to_change_s if spat else None,
+            mpg=miles_per_gallon(travelled, self.fuel_ml) if travelled > 20 else None,
+            notifications=[tuple(n) for n in self.notifications], show_help=self.help_on, paused=self.paused))
+        self.hud.present()
+
+    def _measured_control(self, uf: float) -> float:
+        """The applied control as the session measures it: from the pedals, or from noisy speed."""
+        if self.kalman is None:
+            return uf
+        speed, accel = self.kalman.update(self.v + float(self.noise.normal(0.0, self.settings.speed_noise_mps)))
+        return kalman_applied_control(speed, accel, self.vp)
+
+    def _target(self, t: float) -> tuple[float, dict]:
+        light = self.road.next_light(self.s)
+        if light is None:
+            return self.vp.v_max_mps, {"next_light": 0, "light_phase": "none", "light_countdown_s": None}
+        spat = light.spat(t)
+        aim = target_speed(spat.stop_line_m - self.s, self.v, spat.green_windows(), self.vp.v_min_mps,
+                           self.vp.v_max_mps, self.target_config)
+        return aim.speed_mps, {"next_light": light.index, "light_phase": str(spat.phase),
+                               "light_countdown_s": spat.time_to_change_s}
+
+    def _advise_lead(self) -> None:
+        """The simulated car ahead follows GLOSA exactly."""
+        lead = self.lead
+        light = self.road.next_light(lead["s"])
+        obs = Observation(vehicle=0, step=self.step, time_s=self.t, step_s=self.step_s, position_m=lead["s"],
+                          speed_mps=lead["v"], spat=light.spat(self.t) if light else None, predecessor=None,
+                          last_error_mps2=None)
+        lead["u"] = lead["controller"].advise(obs).control_mps2
+
+    def _screenshot(self, name: str) -> None:
+        self.settings.screenshot_dir.mkdir(parents=True, exist_ok=True)
+        pygame.image.save(self.hud.screen, str(self.settings.screenshot_dir / f"{name}.png"))
+
+
+def summary_lines(result: BlockResult) -> list[str]:
+    mpg = "-" if not math.isfinite(result.mpg) else f"{result.mpg:.1f}"
+    return [f"fuel economy: {mpg} mpg over {result.distance_m:.0f} m",
+            f"tracking error (RMS): {result.rms_error_mps2:.2f} m/s²" if math.isfinite(result.rms_error_mps2)
+            else "no advice in this block",
+            f"red lights run: {result.red_violations}"]

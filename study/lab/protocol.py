@@ -1,0 +1,135 @@
+"""Session protocols: a practice block and counterbalanced experimental blocks, from TOML.
+
+Each block has a condition: ``none`` (no advice), ``passive`` (advice that ignores the
+driver's errors), ``personalised`` (SMPC with the participant's chain, learned online
+from the population prior), or ``paper-smpc`` (SMPC with the paper's chain). The order
+of the experimental blocks follows a balanced Latin square (Williams design) indexed by
+the participant's number, so that every block appears in every position and follows
+every other block equally often across participants.
+"""
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from driverloop_data import resource
+from sim.validation import require
+from study.configfile import build, read_toml
+from study.errors import InputError
+
+CONDITIONS = ("none", "passive", "personalised", "paper-smpc")
+
+
+@dataclass(frozen=True)
+class Block:
+    """One block of driving.
+
+    Attributes
+    ----------
+    name : str
+    condition : str
+        One of :data:`CONDITIONS`.
+    scenario : str
+        Road, lights and vehicle: a shipped scenario name or file.
+    seed : int
+        The lights' seed; blocks with the same seed meet the same lights.
+    duration_s : float
+        The block ends after this long ...
+    distance_m : float
+        ... or once this far is driven (0: duration only).
+    instructions : str
+        Shown before the block.
+    """
+
+    name: str = "block"
+    condition: str = "passive"
+    scenario: str = "paper-1"
+    seed: int = 1
+    duration_s: float = 300.0
+    distance_m: float = 0.0
+    instructions: str = ""
+
+    def __post_init__(self):
+        require(self.condition in CONDITIONS, "condition", "one of " + ", ".join(CONDITIONS), self.condition)
+        require(self.duration_s > 0, "duration_s", "a number > 0", self.duration_s)
+        require(self.distance_m >= 0, "distance_m", "a number >= 0", self.distance_m)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A whole session.
+
+    Attributes
+    ----------
+    name, description : str
+    practice : Block
+        Driven first, always.
+    blocks : tuple of Block
+        The experimental blocks, counterbalanced.
+    counterbalance : str
+        ``latin`` (balanced Latin square by participant number) or ``fixed``.
+    population_profile : str
+        The prior of personalisation (shipped name or file).
+    prior_strength : float
+        Its pseudo-observations per row.
+    lead_vehicle_gap_m : float
+        A simulated car starts this far ahead (0: drive alone).
+    planner_settings : tuple of str
+        ``key=value`` scenario overrides for the lab's SMPC (as ``--set``). The default
+        plans with the 16 most probable paths: a fixed tree size keeps the solve time
+        steady, which a real-time session needs.
+    """
+
+    name: str = "protocol"
+    description: str = ""
+    practice: Block = Block(name="practice", duration_s=60.0)
+    blocks: tuple[Block, ...] = ()
+    counterbalance: str = "latin"
+    population_profile: str = "paper-scenario-1"
+    prior_strength: float = 10.0
+    lead_vehicle_gap_m: float = 40.0
+    planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16")
+
+    def __post_init__(self):
+        require(len(self.blocks) >= 1, "blocks", "at least one experimental block")
+        require(self.counterbalance in ("latin", "fixed"), "counterbalance", "latin or fixed", self.counterbalance)
+        require(self.prior_strength >= 0, "prior_strength", "a number >= 0", self.prior_strength)
+        require(self.lead_vehicle_gap_m >= 0, "lead_vehicle_gap_m", "a number >= 0", self.lead_vehicle_gap_m)
+
+    def groups(self) -> int:
+        """How many different orders the counterbalancing uses."""
+        n = len(self.blocks)
+        return 1 if self.counterbalance == "fixed" else (n if n % 2 == 0 else 2 * n)
+
+    def order_for(self, participant_number: int) -> tuple[int, tuple[Block, ...]]:
+        """The counterbalancing group and the blocks in the order this participant drives them."""
+        if self.counterbalance == "fixed":
+            return 0, self.blocks
+        group = participant_number % self.groups()
+        return group, tuple(self.blocks[i] for i in williams_order(len(self.blocks), group))
+
+
+def williams_order(n: int, row: int) -> list[int]:
+    """Row ``row`` of a balanced Latin square of ``n`` treatments (Williams, 1949).
+
+    For even ``n`` the ``n`` rows balance first-order carry-over; for odd ``n`` the second
+    ``n`` rows are the first ``n`` reversed.
+    """
+    base = [0] + [(i + 1) // 2 if i % 2 == 1 else n - i // 2 for i in range(1, n)]
+    order = [(b + row) % n for b in base]
+    return order[::-1] if n % 2 == 1 and (row // n) % 2 == 1 else order
+
+
+def participant_number(participant: str) -> int:
+    """The number in a participant id (``P07`` is 7), which picks the counterbalancing group."""
+    digits = re.findall(r"\d+", participant)
+    if not digits:
+        raise InputError(f"--participant {participant!r}: expected an id with a number (e.g. P07), "
+                         "which picks the block order")
+    return int(digits[-1])
+
+
+def load_protocol(name_or_path: str | None) -> Protocol:
+    """The shipped default protocol, or one read from TOML."""
+    path = Path(str(resource("protocols/default.toml"))) if name_or_path in (None, "default") else Path(name_or_path)
+    return build(Protocol, read_toml(path), str(path))

@@ -1,0 +1,230 @@
+"""A whole lab session: the protocol's blocks in the participant's order, recorded.
+
+For each block: the instruction screen (while the planner builds its problems), the
+block itself, and its end-of-block summary. One online estimator of the participant's
+chain runs through the whole session, starting from the protocol's population prior;
+the personalised SMPC plans with its current estimate. At the end the participant's
+fitted profile is written beside the runs.
+"""
+
+import math
+import os
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pygame
+
+from drivermodel.estimation import DirichletPrior, TransitionEstimator
+from drivermodel.fitting import fit_profile
+from drivermodel.human import HumanDriver, HumanDriverConfig
+from drivermodel.profile import ProfileError, load_profile, save_profile
+from drivermodel.synthetic import MarkovDriver
+from sim import software_version
+from study.errors import InputError
+from study.lab.calibration import load_calibrations
+from study.lab.hud import Hud
+from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
+from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
+from study.lab.planner import PlannerProcess
+from study.lab.protocol import Protocol, participant_number
+from study.lab.recorder import RunRecorder, next_run_number, session_folder
+from study.scenario import load_scenario, with_overrides
+
+
+@dataclass(frozen=True)
+class SessionOptions:
+    """How to run a session (the command line's choices).
+
+    Attributes
+    ----------
+    participant : str
+        Id with a number (P07), which picks the counterbalancing group.
+    session : int
+    out : Path
+        Root of the BIDS-style folders.
+    protocol : Protocol
+    protocol_source : str
+    headless : bool
+        SDL's dummy video and audio drivers; screens continue by themselves.
+    synthetic : str or None
+        ``markov:PROFILE`` or ``human``: a synthetic driver at the pedals.
+    input_kind : str
+        ``keyboard`` or ``joystick`` for a person.
+    device : int
+        Which joystick.
+    calibration_file : Path
+    duration_s : float or None
+        Overrides every block's duration.
+    live : LiveSettings
+    window : (int, int)
+    fullscreen : bool
+    """
+
+    participant: str
+    session: int
+    out: Path
+    protocol: Protocol
+    protocol_source: str
+    headless: bool
+    synthetic: str | None
+    input_kind: str
+    device: int
+    calibration_file: Path
+    duration_s: float | None
+    live: LiveSettings
+    window: tuple[int, int] = (1280, 720)
+    fullscreen: bool = False
+
+
+@dataclass(frozen=True)
+class SessionResult:
+    group: int
+    blocks: tuple[BlockResult, ...]
+    profile_path: Path | None
+    folder: Path
+
+
+def run_session(options: SessionOptions) -> SessionResult:
+    """Run every block of the protocol for this participant and record it."""
+    if options.headless:
+        os.environ["SDL_VIDEODRIVER"] = "dummy"
+        os.environ["SDL_AUDIODRIVER"] = "dummy"
+    protocol = options.protocol
+    number = participant_number(options.participant)
+    group, ordered = protocol.order_for(number)
+    blocks = [protocol.practice, *ordered]
+    if options.duration_s is not None:
+        blocks = [replace(b, duration_s=options.duration_s) for b in blocks]
+    population = _profile(protocol.population_profile)
+    estimator = TransitionEstimator(DirichletPrior.from_matrix(population.chain.transition, protocol.prior_strength,
+                                                               f"profile:{population.driver_id}"))
+    folder = session_folder(options.out, options.participant, options.session)
+    hud = Hud(options.window, options.fullscreen)
+    planner = PlannerProcess()
+    stop = {"now": False}
+    results = []
+    try:
+        for block in blocks:
+            scenario = with_overrides(load_scenario(block.scenario), vehicles=1)
+            source = make_source(options, block, scenario, number)
+            run = next_run_number(folder) if folder.exists() else 1
+            before = estimator.transition.tolist()
+            recorder = RunRecorder(folder, options.participant, options.session, run, {
+                "block": block.name, "condition": block.condition, "group": group, "participant_number": number,
+                "protocol": protocol.name, "protocol_source": options.protocol_source, "scenario": block.scenario,
+                "seed": block.seed, "duration_s": block.duration_s, "software_version": software_version(),
+                "input": source.describe(), "realtime": options.live.realtime,
+                "frame_rate": options.live.frame_rate, "population_profile": population.driver_id,
+                "profile_before": {"Q": before, "counts": estimator.counts.tolist()}})
+            drive = BlockDrive(block, scenario, source, hud, recorder, estimator, population.bins, options.live,
+                               protocol.lead_vehicle_gap_m)
+            _show(hud, options, block.name, [block.instructions or "Follow the advice.", "Preparing the advice..."],
+                  "", f"{block.name}_instructions")
+            drive.prepare(planner)
+            if not _wait(hud, options, block.name, [block.instructions or "Follow the advice."],
+                         "Press SPACE to start", f"{block.name}_ready"):
+                recorder.close("aborted")
+                break
+            result = drive.run(lambda: stop["now"])
+            recorder.close(result.status, **_sidecar_result(result, estimator))
+            results.append(result)
+            if result.status != "complete":
+                break
+            if not _wait(hud, options, f"End of {block.name}", summary_lines(result), "Press SPACE to continue",
+                         f"{block.name}_summary"):
+                break
+    finally:
+        planner.close()
+        pygame.quit()
+    profile_path = _write_profile(folder, options, population, protocol.prior_strength, results)
+    return SessionResult(group, tuple(results), profile_path, folder)
+
+
+def make_source(options: SessionOptions, block, scenario, number: int):
+    """The input source of this block (a fresh synthetic driver per block, seeded by block)."""
+    vehicle = scenario.world.vehicle
+    if options.synthetic:
+        kind, _, name = options.synthetic.partition(":")
+        rng = np.random.default_rng([number, block.seed, 5])
+        if kind == "human":
+            return SyntheticInput(HumanDriver(HumanDriverConfig(), 1.0 / options.live.frame_rate, rng), vehicle,
+                                  per_frame=True, label="human")
+        profile = _profile(name)
+        steps = int(math.ceil(block.duration_s / scenario.world.step_s)) + 20
+        return SyntheticInput(MarkovDriver(profile.chain, profile.bins, steps, rng), vehicle, per_frame=False,
+                              label=f"markov:{profile.driver_id}")
+    if options.input_kind == "joystick":
+        return _joystick(options)
+    return KeyboardInput()
+
+
+def _joystick(options: SessionOptions):
+    pygame.joystick.init()
+    if pygame.joystick.get_count() <= options.device:
+        raise InputError(f"--device {options.device}: {pygame.joystick.get_count()} joystick(s) connected")
+    joystick = pygame.joystick.Joystick(options.device)
+    try:
+        calibrations = load_calibrations(options.calibration_file)
+    except ValueError as exc:
+        raise InputError(str(exc)) from None
+    if joystick.get_guid() not in calibrations:
+        raise InputError(f"{options.calibration_file}: no calibration for {joystick.get_name()} "
+                         f"(GUID {joystick.get_guid()}); run driverloop calibrate first")
+    return JoystickInput(joystick, calibrations[joystick.get_guid()])
+
+
+def _profile(name: str):
+    try:
+        return load_profile(name)
+    except ProfileError as exc:
+        raise InputError(str(exc)) from None
+
+
+def _show(hud, options: SessionOptions, title: str, lines, footer: str, shot: str) -> None:
+    hud.screen_with_text(title, lines, footer)
+    hud.present()
+    if options.live.screenshot_dir is not None:
+        options.live.screenshot_dir.mkdir(parents=True, exist_ok=True)
+        pygame.image.save(hud.screen, str(options.live.screenshot_dir / f"{shot}.png"))
+
+
+def _wait(hud, options: SessionOptions, title: str, lines, footer: str, shot: str) -> bool:
+    """Show a screen until SPACE (True) or Esc (False); headless sessions continue at once."""
+    _show(hud, options, title, lines, footer, shot)
+    if options.headless:
+        return True
+    clock = pygame.time.Clock()
+    while True:
+        for event in pygame.event.get():
+            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+                return False
+            if event.type == pygame.KEYDOWN and event.key == pygame.K_SPACE:
+                return True
+        clock.tick(30)
+
+
+def _sidecar_result(result: BlockResult, estimator: TransitionEstimator) -> dict:
+    finite = lambda x: None if not math.isfinite(x) else x
+    return {"distance_m": result.distance_m, "fuel_ml": result.fuel_ml, "mpg": finite(result.mpg),
+            "rms_error_mps2": finite(result.rms_error_mps2), "late_solves": result.late_solves,
+            "dropped_frames": result.dropped_frames, "frame_ms_p50": result.frame_ms_p50,
+            "frame_ms_p99": result.frame_ms_p99, "red_violations": result.red_violations,
+            "collisions": result.collisions,
+            "profile_after": {"Q": estimator.transition.tolist(), "counts": estimator.counts.tolist()}}
+
+
+def _write_profile(folder: Path, options: SessionOptions, population, strength: float,
+                   results: list[BlockResult]) -> Path | None:
+    """The participant's profile fitted from every advised block of the session (never overwritten)."""
+    runs = [r.bins for r in results if r.bins.size >= 2]
+    if not runs:
+        return None
+    prior = DirichletPrior.from_matrix(population.chain.transition, strength, f"profile:{population.driver_id}")
+    sources = sorted(str(p) for p in folder.glob("*_beh.tsv"))
+    profile = fit_profile(runs, population.bins, prior, options.participant, sources)
+    base = folder / f"sub-{options.participant}_ses-{options.session}_profile"
+    path, k = Path(f"{base}.json"), 2
+    while path.exists():
+        path, k = Path(f"{base}-{k}.json"), k + 1
+    return save_profile(profile, path)

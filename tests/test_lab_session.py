@@ -1,0 +1,178 @@
+"""Headless lab sessions end to end: the recording, its sidecars, the hot-plug pause and a crash."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pygame
+import pytest
+
+from drivermodel.estimation import DirichletPrior, TransitionEstimator
+from drivermodel.profile import load_profile
+from study.cli import main
+from study.lab.hud import Hud
+from study.lab.live import BlockDrive, LiveSettings
+from study.lab.inputs import Pedals
+from study.lab.protocol import Block, load_protocol
+from study.lab.recorder import BEH_COLUMNS, FRAME_COLUMNS, RunRecorder
+from study.scenario import load_scenario, with_overrides
+
+SIDECAR_FIELDS = ("participant", "session", "run", "block", "condition", "group", "protocol", "seed", "scenario",
+                  "software_version", "input", "profile_before", "profile_after", "dropped_frames", "late_solves",
+                  "status", "started", "ended")
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("lab")
+    status = main(["session", "--participant", "P04", "--headless", "--synthetic", "markov:over-correcting",
+                   "--duration", "15", "--screenshot", str(out / "shots"), "--out", str(out)])
+    return out, status
+
+
+def runs(folder: Path) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted(folder.glob("*_beh.json"))]
+
+
+def test_a_headless_session_records_every_block_in_the_counterbalanced_order(session):
+    out, status = session
+    assert status == 0
+    folder = out / "sub-P04" / "ses-1"
+    sidecars = runs(folder)
+    protocol = load_protocol("default")
+    group, order = protocol.order_for(4)
+    assert [s["block"] for s in sidecars] == ["practice"] + [b.name for b in order]
+    assert [s["run"] for s in sidecars] == [1, 2, 3, 4] and all(s["group"] == group for s in sidecars)
+    for s in sidecars:
+        assert set(SIDECAR_FIELDS) <= set(s) and s["status"] == "complete" and s["late_solves"] == 0
+        assert s["input"]["driver"] == "markov:over-correcting" and s["participant"] == "P04"
+
+
+def test_the_step_log_holds_the_contract_columns_and_the_measured_error(session):
+    out, _ = session
+    beh = pd.read_csv(out / "sub-P04" / "ses-1" / "sub-P04_ses-1_task-ecodrive_run-2_beh.tsv", sep="\t")
+    assert list(beh.columns) == list(BEH_COLUMNS) and len(beh) == 30  # 15 s of 0.5 s steps
+    np.testing.assert_allclose(beh["error_mps2"], beh["applied_control_mps2"] - beh["advised_control_mps2"],
+                               atol=1e-5)
+    edges = np.array([-0.3, -0.225, -0.075, 0.075, 0.225, 0.3])
+    assert np.all(np.searchsorted(edges[1:-1], beh["error_mps2"], side="right") == beh["error_bin"])
+    assert (beh["fuel_ml"] > 0).all() and beh["onset_s"].diff().dropna().round(6).eq(0.5).all()
+    frames = pd.read_csv(out / "sub-P04" / "ses-1" / "sub-P04_ses-1_task-ecodrive_run-2_frames.tsv", sep="\t")
+    assert list(frames.columns) == list(FRAME_COLUMNS) and len(frames) == 15 * 60
+
+
+def test_the_participants_profile_is_fitted_and_the_estimate_moves_towards_them(session):
+    out, _ = session
+    folder = out / "sub-P04" / "ses-1"
+    profile = load_profile(folder / "sub-P04_ses-1_profile.json")
+    assert profile.driver_id == "P04" and profile.n_samples == 4 * 30
+    last = runs(folder)[-1]
+    truth = load_profile("over-correcting").chain.transition
+    before, after = np.array(runs(folder)[0]["profile_before"]["Q"]), np.array(last["profile_after"]["Q"])
+    tv = lambda q: 0.5 * np.abs(q - truth).sum(axis=1)[1:4].max()
+    assert tv(after) < tv(before)
+    assert main(["fit", str(out / "sub-P04"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o", str(out / "refit.json")]) == 0
+
+
+def test_screenshots_of_the_hud_are_saved(session):
+    out, _ = session
+    shots = sorted((out / "shots").glob("*.png"))
+    assert any("instructions" in p.name for p in shots) and any("summary" in p.name for p in shots)
+    assert any(p.name.endswith("_0000s.png") for p in shots)
+
+
+def test_a_second_session_run_never_overwrites_the_first(session):
+    out, _ = session
+    folder = out / "sub-P04" / "ses-1"
+    before = {p.name: p.read_bytes() for p in folder.glob("*_run-1_*")}
+    assert main(["session", "--participant", "P04", "--headless", "--synthetic", "human", "--duration", "2",
+                 "--out", str(out)]) == 0
+    assert {p.name: p.read_bytes() for p in folder.glob("*_run-1_*")} == before
+    assert len(runs(folder)) == 8 and (folder / "sub-P04_ses-1_profile-2.json").exists()
+
+
+class UnpluggedSource:
+    """A joystick that is lost at frame 60 and comes back at frame 120."""
+
+    name = "joystick"
+    LOST, BACK = pygame.USEREVENT + 1, pygame.USEREVENT + 2
+
+    def __init__(self):
+        self.frames, self.connected = 0, True
+
+    def read(self, frame):
+        self.frames += 1
+        if self.frames == 60:
+            pygame.event.post(pygame.event.Event(self.LOST))
+        if self.frames == 120:
+            pygame.event.post(pygame.event.Event(self.BACK))
+        return Pedals(0.3, 0.0) if self.connected else None
+
+    def handle_event(self, event):
+        if event.type == self.LOST:
+            self.connected = False
+            return "lost"
+        if event.type == self.BACK:
+            self.connected = True
+            return "returned"
+        return None
+
+    def describe(self):
+        return {"device": "test joystick"}
+
+
+def test_losing_the_device_pauses_the_block_and_its_return_resumes_it(tmp_path, monkeypatch):
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    scenario = with_overrides(load_scenario("paper-1"), vehicles=1)
+    block = Block(name="unplugged", condition="none", duration_s=3.0)
+    recorder = RunRecorder(tmp_path, "P9", 1, 1, {})
+    hud = Hud((640, 360))
+    estimator = TransitionEstimator(DirichletPrior.uniform(5, 1.0))
+    drive = BlockDrive(block, scenario, UnpluggedSource(), hud, recorder, estimator,
+                       load_profile("paper-scenario-1").bins, LiveSettings(realtime=False), lead_gap_m=0.0)
+    result = drive.run(lambda: False)
+    recorder.close(result.status)
+    pygame.quit()
+    events = pd.read_csv(tmp_path / "sub-P9_ses-1_task-ecodrive_run-1_events.tsv", sep="\t")
+    assert ["device_lost", "device_returned"] == [t for t in events["trial_type"] if t.startswith("device")]
+    frames = pd.read_csv(tmp_path / "sub-P9_ses-1_task-ecodrive_run-1_frames.tsv", sep="\t")
+    paused = frames[frames["paused"] == 1]
+    assert 50 <= len(paused) <= 70 and paused["onset_s"].nunique() == 1  # time stands still while unplugged
+    assert result.status == "complete" and len(frames) - len(paused) == 3 * 60
+
+
+def test_a_sigkill_loses_at_most_the_last_second_and_recover_makes_the_run_fitable(tmp_path):
+    protocol = tmp_path / "one-block.toml"
+    protocol.write_text('counterbalance = "fixed"\nlead_vehicle_gap_m = 0.0\n'
+                        '[practice]\nname = "practice"\ncondition = "passive"\nduration_s = 60.0\n'
+                        '[[blocks]]\nname = "b"\ncondition = "passive"\n')
+    cmd = [str(Path(sys.executable).with_name("driverloop")), "session", "--participant", "P05", "--headless",
+           "--synthetic", "markov:paper-scenario-1", "--realtime", "--protocol", str(protocol), "--out", str(tmp_path)]
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
+    process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    beh = tmp_path / "sub-P05" / "ses-1" / "sub-P05_ses-1_task-ecodrive_run-1_beh.tsv"
+    seen, deadline = [], time.monotonic() + 90
+    while time.monotonic() < deadline:
+        rows = beh.read_text().count("\n") - 1 if beh.exists() else 0
+        seen.append((time.monotonic(), rows))
+        if rows >= 12:  # six seconds into the block
+            break
+        time.sleep(0.05)
+    process.send_signal(signal.SIGKILL)
+    killed_at = time.monotonic()
+    process.wait(timeout=30)
+    rows_a_second_before = max(r for t, r in seen if t <= killed_at - 1.0)
+    kept = pd.read_csv(beh, sep="\t")
+    assert rows_a_second_before >= 8 and len(kept) >= rows_a_second_before
+    sidecar = beh.with_name(beh.name.replace("_beh.tsv", "_beh.json"))
+    assert json.loads(sidecar.read_text())["status"] == "running"
+    assert main(["recover", str(tmp_path / "sub-P05")]) == 0
+    assert json.loads(sidecar.read_text())["status"] == "aborted"
+    assert main(["fit", str(tmp_path / "sub-P05"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o",
+                 str(tmp_path / "p.json")]) == 0

@@ -1,0 +1,164 @@
+"""Driver profiles on disk, and the fit and profile commands."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from drivermodel.chain import MarkovChain
+from drivermodel.profile import SHIPPED_PROFILES, load_profile, save_profile
+from study.cli import main
+
+OVERSHOOT = MarkovChain(np.array([[0.02, 0.05, 0.18, 0.40, 0.35], [0.03, 0.07, 0.30, 0.40, 0.20],
+                                  [0.10, 0.20, 0.40, 0.20, 0.10], [0.20, 0.40, 0.30, 0.07, 0.03],
+                                  [0.35, 0.40, 0.18, 0.05, 0.02]]))
+BIN_VALUES = np.array([-0.3, -0.15, 0.0, 0.15, 0.3])
+
+
+def error_log(path, runs=3, steps=1500, seed=0):
+    """A fit input of the contract: run and error_mps2, one row per 0.5 s step."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for run in range(runs):
+        states = OVERSHOOT.simulate(steps, seed=[seed, run])
+        edges = np.array([-0.3, -0.225, -0.075, 0.075, 0.225, 0.3])
+        errors = rng.uniform(edges[states], edges[states + 1])
+        rows.append(pd.DataFrame({"run": run + 1, "onset_s": np.arange(steps) * 0.5, "error_mps2": errors}))
+    pd.concat(rows).to_csv(path, sep="\t", index=False)
+    return path
+
+
+@pytest.mark.parametrize("name", SHIPPED_PROFILES)
+def test_shipped_profiles_load_and_validate(name):
+    profile = load_profile(name)
+    assert profile.chain.size == profile.bins.size == 5
+    if name in ("heavy-footed", "over-correcting", "persistent"):
+        assert profile.extra["illustrative"] is True and profile.extra["measured"] is False
+
+
+def test_the_heavy_footed_driver_has_positive_and_the_over_correcting_swinging_conditional_means():
+    heavy, over = load_profile("heavy-footed"), load_profile("over-correcting")
+    assert np.all(heavy.chain.transition @ heavy.bins.values_mps2 > 0)
+    swing = over.chain.transition @ over.bins.values_mps2
+    assert swing[0] > 0.1 and swing[-1] < -0.1
+
+
+def test_a_profile_survives_a_round_trip(tmp_path):
+    error_log(tmp_path / "errors.tsv")
+    assert main(["fit", str(tmp_path / "errors.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o",
+                 str(tmp_path / "a.json")]) == 0
+    first = load_profile(tmp_path / "a.json")
+    save_profile(first, tmp_path / "b.json")
+    second = load_profile(tmp_path / "b.json")
+    assert first.to_json() == second.to_json()
+    assert json.loads((tmp_path / "a.json").read_text())["schema"] == "driverloop.profile/1"
+
+
+def test_fit_reads_the_contract_tsv_and_recovers_the_chain(tmp_path, capsys):
+    error_log(tmp_path / "errors.tsv", runs=4, steps=3000)
+    assert main(["fit", str(tmp_path / "errors.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "--prior", "uniform",
+                 "--prior-strength", "1", "-o", str(tmp_path / "driver.json")]) == 0
+    doc = json.loads((tmp_path / "driver.json").read_text())
+    for field in ("schema", "driver_id", "bins", "Q", "counts", "prior", "n_samples", "intervals", "sources",
+                  "created", "software_version"):
+        assert field in doc
+    assert doc["n_samples"] == 12000 and np.sum(doc["counts"]) == 12000 - 4  # no transition across runs
+    assert 0.5 * np.abs(np.array(doc["Q"]) - OVERSHOOT.transition).sum(axis=1).max() < 0.05
+    assert doc["diagnostics"]["markov_vs_iid"]["p_value"] < 1e-6
+    assert "fitted driver" in capsys.readouterr().out
+
+
+def test_fit_reads_session_folders_csv_and_parquet_and_counts_errors_beyond_the_bins(tmp_path):
+    run = tmp_path / "sub-01" / "ses-1"
+    run.mkdir(parents=True)
+    errors = np.array([0.0, 0.1, -0.1, 0.5, -0.4, 0.0, np.nan, 0.2, 0.2])
+    pd.DataFrame({"onset_s": np.arange(9) * 0.5, "error_mps2": errors}).to_csv(
+        run / "sub-01_ses-1_task-ecodrive_run-1_beh.tsv", sep="\t", index=False)
+    pd.DataFrame({"error_bin": [0, 1, 2, 2]}).to_csv(tmp_path / "bins.csv", index=False)
+    pd.DataFrame({"error_mps2": [0.0, 0.15]}).to_parquet(tmp_path / "more.parquet")
+    assert main(["fit", str(tmp_path / "sub-01"), str(tmp_path / "bins.csv"), str(tmp_path / "more.parquet"),
+                 "--bins", "-0.3,-0.15,0,0.15,0.3", "-o", str(tmp_path / "p.json")]) == 0
+    doc = json.loads((tmp_path / "p.json").read_text())
+    assert doc["diagnostics"]["out_of_range_errors"] == 2
+    assert doc["n_samples"] == 8 + 4 + 2
+    assert np.sum(doc["counts"]) == (5 + 1) + 3 + 1  # the missing value splits the session's run
+
+
+def test_quantile_bins_come_from_the_recorded_errors(tmp_path):
+    error_log(tmp_path / "errors.tsv", runs=1, steps=2000)
+    assert main(["fit", str(tmp_path / "errors.tsv"), "--bins", "auto:4", "--prior", "uniform", "-o",
+                 str(tmp_path / "q.json")]) == 0
+    values = json.loads((tmp_path / "q.json").read_text())["bins"]["values_mps2"]
+    assert len(values) == 4 and values == sorted(values)
+
+
+BAD_PROFILES = {
+    "bad shape": (lambda d: d.update(Q=[[1.0, 0.0], [0.0, 1.0]]), "'Q'"),
+    "rows not summing to 1": (lambda d: d["Q"][0].__setitem__(0, 0.5), "'Q'"),
+    "negative entries": (lambda d: d["Q"][1].__setitem__(0, -0.05) or d["Q"][1].__setitem__(1, 0.30), "'Q'"),
+    "NaN": (lambda d: d["Q"][2].__setitem__(2, float("nan")), "'Q'"),
+    "unknown schema": (lambda d: d.update(schema="driverloop.profile/9"), "'schema'"),
+    "bins not increasing": (lambda d: d["bins"].update(values_mps2=[0.3, 0.15, 0.0, -0.15, -0.3]),
+                            "'bins.values_mps2'"),
+    "missing field": (lambda d: d.pop("counts"), "'counts'"),
+    "counts of the wrong shape": (lambda d: d.update(counts=[[0, 0], [0, 0]]), "'counts'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_PROFILES))
+def test_every_profile_validation_failure_exits_2_with_one_line_naming_the_field(case, tmp_path, capsys):
+    doc = json.loads(json.dumps(load_profile("paper-scenario-1").to_json()))
+    change, field = BAD_PROFILES[case]
+    change(doc)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    assert main(["profile", "show", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and field in err and str(path) in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("content, named", [(None, "no such profile file"), ("{not json", "not JSON"),
+                                            ("[1, 2]", "JSON object")])
+def test_a_missing_or_non_json_profile_exits_2(content, named, tmp_path, capsys):
+    path = tmp_path / "p.json"
+    if content is not None:
+        path.write_text(content)
+    assert main(["profile", "show", str(path)]) == 2
+    assert named in capsys.readouterr().err
+
+
+def test_profile_show_prints_q_and_draws_a_heatmap(tmp_path, capsys):
+    assert main(["profile", "show", "over-correcting", "--plot", str(tmp_path / "q.png")]) == 0
+    out = capsys.readouterr().out
+    assert "over-correcting (illustrative)" in out and "conditional mean" in out
+    assert (tmp_path / "q.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_profile_compare_finds_the_rows_that_differ_beyond_uncertainty(tmp_path, capsys):
+    error_log(tmp_path / "errors.tsv", runs=4, steps=3000)
+    main(["fit", str(tmp_path / "errors.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "--prior", "uniform", "-o",
+          str(tmp_path / "fitted.json")])
+    capsys.readouterr()
+    assert main(["profile", "compare", "over-correcting", str(tmp_path / "fitted.json"), "--json"]) == 0
+    same = json.loads(capsys.readouterr().out)
+    assert same["max_total_variation"] < 0.08
+    assert main(["profile", "compare", "paper-scenario-1", str(tmp_path / "fitted.json"), "--json"]) == 0
+    different = json.loads(capsys.readouterr().out)
+    assert all(row["differs"] for row in different["rows"][1:4])
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--bins", "0.1,0.0"], "--bins"), (["--bins", "auto:1"], "--bins"),
+    (["--bins", "-0.3,0,0.3", "--prior", "paper"], "--prior paper"),
+])
+def test_bad_fit_options_exit_2(argv, named, tmp_path, capsys):
+    error_log(tmp_path / "e.tsv", runs=1, steps=50)
+    assert main(["fit", str(tmp_path / "e.tsv"), *argv, "-o", str(tmp_path / "o.json")]) == 2
+    assert named in capsys.readouterr().err
+
+
+def test_fit_names_a_file_without_an_error_column(tmp_path, capsys):
+    pd.DataFrame({"speed": [1, 2]}).to_csv(tmp_path / "x.csv", index=False)
+    assert main(["fit", str(tmp_path / "x.csv"), "--bins", "-0.1,0,0.1", "-o", str(tmp_path / "o.json")]) == 2
+    assert "error_mps2" in capsys.readouterr().err

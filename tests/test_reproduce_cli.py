@@ -1,0 +1,68 @@
+"""``driverloop reproduce``: paired seeds, the summary contract, the report, figures and resuming."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from study.cli import main
+from study.report import PAPER_MPG
+
+SUMMARY_CONTRACT = ["scenario", "controller", "seed", "vehicle", "mpg", "fuel_ml", "distance_m", "idle_s", "stops",
+                    "red_violations", "collisions", "min_gap_m", "fallbacks", "solve_ms_median", "solve_ms_p95",
+                    "scenarios_median"]
+ARGS = ["reproduce", "--runs", "2", "--scenarios", "1,2", "--controllers", "ideal,passive,frozen", "--duration",
+        "30", "--workers", "1"]
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce")
+    assert main([*ARGS, "--out", str(out)]) == 0
+    return out
+
+
+def test_summary_has_one_row_per_scenario_controller_seed_and_vehicle(reproduced):
+    summary = pd.read_csv(reproduced / "summary.csv")
+    assert list(summary.columns[:len(SUMMARY_CONTRACT)]) == SUMMARY_CONTRACT
+    assert len(summary) == 2 * 3 * 2 * 3
+    assert set(summary["scenario"]) == {"paper-1", "paper-2"}
+    assert (summary["red_violations"] == 0).all() and (summary["collisions"] == 0).all()
+    assert summary.loc[summary["controller"] == "passive", "solve_ms_median"].gt(0).all()
+
+
+def test_every_controller_faces_the_same_driver_errors_on_a_seed(reproduced):
+    passive = pd.read_parquet(reproduced / "episodes" / "paper-1__passive__seed0001.parquet")
+    frozen = pd.read_parquet(reproduced / "episodes" / "paper-1__frozen__seed0001.parquet")
+    np.testing.assert_allclose(passive["driver_error_mps2"], frozen["driver_error_mps2"], atol=1e-12)
+    ideal = pd.read_parquet(reproduced / "episodes" / "paper-1__ideal__seed0001.parquet")
+    assert (ideal["driver_error_mps2"] == 0).all()
+
+
+def test_report_shows_the_paper_tables_beside_ours(reproduced):
+    report = (reproduced / "report.md").read_text()
+    assert "paper-1: mpg after 30 s" in report and "paper-2: mpg after 30 s" in report
+    assert f"{PAPER_MPG['paper-1']['passive'][0]:.2f}" in report
+    assert f"{PAPER_MPG['paper-2']['passive'][2]:.2f}" in report
+    assert "Paired differences against passive" in report and "Red-light violations: 0; collisions: 0" in report
+
+
+def test_reproduce_draws_the_papers_figures(reproduced):
+    for name in ("paper-1_runs.png", "paper-1_speeds.png", "paper-1_space_time.png", "paper-2_runs.png"):
+        assert (reproduced / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_rerun_resumes_without_redoing_finished_episodes(reproduced, capsys):
+    before = (reproduced / "summary.csv").read_text()
+    assert main([*ARGS, "--out", str(reproduced)]) == 0
+    assert "(0 run now)" in capsys.readouterr().out
+    assert (reproduced / "summary.csv").read_text() == before
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--runs", "0"], "--runs"), (["--controllers", "magic"], "--controllers"),
+    (["--scenarios", "nope.toml"], "nope.toml"), (["--set", "world.duration_s=\"x\""], "world.duration_s"),
+    (["--set", "nonsense"], "--set"),
+])
+def test_bad_reproduce_input_exits_2(argv, named, tmp_path, capsys):
+    assert main(["reproduce", *argv, "--out", str(tmp_path)]) == 2
+    assert named in capsys.readouterr().err
