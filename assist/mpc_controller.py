@@ -3,7 +3,7 @@
 Each step the controller computes the Eq. 4 target, asks its error model for
 scenarios, solves the Eq. 3/Eq. 7 problem warm-started from its shifted previous plan,
 advises the first control, and shares over V2V the trajectory it expects (its
-scenarios' rollouts, probability-weighted). The problem is built
+scenarios' planned speeds, probability-weighted). The problem is built
 once per scenario capacity (1, 8, 16, 24, 32, 48, 64 by default) and reused; fewer scenarios
 are padded with weight 0.
 
@@ -12,9 +12,9 @@ Two safeguards (DESIGN 3.5):
 * **Standstill restart.** Below ``restart_below_mps`` the problem is solved again from
   u = +1 m/s^2 and the better optimum kept: IPOPT-like local solvers otherwise find
   "stay stopped" stationary points.
-* **Fallback.** If the fast solver fails, the reference IPOPT is tried; if that fails
-  too, the advice is the shifted previous plan capped by GLOSA's safe-stopping and
-  gap rules (or GLOSA alone when there is no plan left). Each is logged as an event
+* **Fallback.** If the fast solver fails, a smoother solve and then IPOPT continue from
+  where it stopped; if those fail too, the advice is the shifted previous plan capped by GLOSA's safe-stopping
+  and gap rules (or GLOSA alone when there is no plan left). Each is logged as an event
   and counted.
 """
 
@@ -31,11 +31,9 @@ from assist.solvers import SOLVER_NAMES, SolveResult, make_solver
 from assist.target import TargetSpeedConfig, target_speed
 from drivermodel.bins import ErrorBins
 from drivermodel.estimation import TransitionEstimator
-from sim.backend import EXACT
 from sim.messages import Advice, Observation, Plan
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require
-from sim.vehicle import step as vehicle_step
 
 MPC_CONTROLLERS = ("ideal", "passive", "smpc", "ce", "frozen", "oracle")
 
@@ -102,16 +100,59 @@ class ProblemLibrary:
     @classmethod
     def get(cls, vehicle: VehicleParams, fuel: FuelParams, config: MpcConfig, step_s: float, capacity: int,
             solver: str) -> tuple[MpcProblem, object]:
-        """The problem for ``capacity`` scenarios and its solver named ``solver``."""
+        """The problem for ``capacity`` scenarios and its solver: ``sqp``, ``ipopt``,
+        ``sqp-rescue`` (sqp through a twice smoother problem first) or ``ipopt-backup``
+        (IPOPT with warm-start settings); the last two continue from a failed solve."""
         key = (vehicle, fuel, config.weights, config.smoothing, config.horizon_steps, step_s, capacity)
         if key not in cls._problems:
             cls._problems[key] = MpcProblem(vehicle, fuel, config.weights, config.smoothing,
                                             config.horizon_steps, step_s, capacity)
-        options = {"continuation": config.continuation_mps2} if solver == "sqp" else {}
-        solver_key = (key, solver, tuple(options.items()))
+        options = {"sqp": {"continuation": config.continuation_mps2},
+                   "sqp-rescue": {"continuation": (2.0 * config.smoothing.zeta_width_mps2,)},
+                   "ipopt-backup": {"warm_start": True}}
+        solver_key = (key, solver, config.continuation_mps2)
         if solver_key not in cls._solvers:
-            cls._solvers[solver_key] = make_solver(solver, cls._problems[key], **options)
+            kind = {"ipopt-backup": "ipopt", "sqp-rescue": "sqp"}.get(solver, solver)
+            cls._solvers[solver_key] = make_solver(kind, cls._problems[key], **options.get(solver, {}))
         return cls._problems[key], cls._solvers[solver_key]
+
+
+def solve_with_rescue(vehicle: VehicleParams, fuel: FuelParams, config: MpcConfig, step_s: float,
+                      data: ProblemData, starts: list[np.ndarray]) -> tuple[SolveResult | None, float, list[str]]:
+    """Solve one MPC problem as the controllers do: the best of ``starts``, rescued if it fails.
+
+    The fast solver stalls at the zeta kink on a few per cent of problems. From its best
+    stopping point, ``sqp-rescue`` solves a twice smoother problem and then the problem
+    itself, which clears about two thirds of them in a couple of milliseconds; IPOPT
+    warm-started from where that stopped clears the rest.
+
+    Returns
+    -------
+    (result or None, total solve time in ms, events)
+    """
+    capacity = next(c for c in config.capacities if c >= data.errors_mps2.shape[0])
+    events, solve_ms = [], 0.0
+    chain = [config.solver] + (["sqp-rescue", "ipopt-backup"] if config.solver == "sqp" else [])
+    failed: SolveResult | None = None
+    for solver_name in chain:
+        problem, solver = ProblemLibrary.get(vehicle, fuel, config, step_s, capacity, solver_name)
+        params = problem.pack(data)
+        lower, upper = problem.control_bounds(data.errors_mps2)
+        best: SolveResult | None = None
+        for x0 in starts if failed is None else [failed.controls_mps2]:
+            result = solver.solve(params, lower, upper, x0)
+            solve_ms += result.solve_ms
+            if result.success and (best is None or result.objective < best.objective):
+                best = result
+            elif not result.success and np.all(np.isfinite(result.controls_mps2)) and \
+                    (failed is None or result.objective < failed.objective):
+                failed = result
+        if best is not None:
+            return best, solve_ms, events
+        events.append(f"{solver_name} failed: {result.status}")
+        if failed is None:
+            failed = SolveResult(starts[0], np.inf, False, 0, "no finite point", 0.0)
+    return None, solve_ms, events
 
 
 class MpcController:
@@ -171,7 +212,7 @@ class MpcController:
             return self._fall_back(obs, target, solve_ms, scenarios.size, events)
         self._previous = result.controls_mps2
         return Advice(control_mps2=float(result.controls_mps2[0]), target_speed_mps=target,
-                      plan=self._expected_plan(obs, result.controls_mps2, scenarios), solve_ms=solve_ms,
+                      plan=self._expected_plan(obs, result, scenarios), solve_ms=solve_ms,
                       scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
                       events=tuple(events))
 
@@ -203,29 +244,11 @@ class MpcController:
         return Scenarios(scenarios.errors_mps2[keep], w / w.sum(), covered)
 
     def _solve(self, data: ProblemData, count: int, speed_mps: float):
-        """Solve with the configured solver, the standstill restart, and the reference as backup."""
-        capacity = next(c for c in self.config.capacities if c >= count)
-        events, solve_ms = [], 0.0
-        for solver_name in dict.fromkeys((self.config.solver, "ipopt")):
-            problem, solver = ProblemLibrary.get(self.vehicle, self.fuel, self.config, self.step_s, capacity,
-                                                 solver_name)
-            params = problem.pack(data)
-            lower, upper = problem.control_bounds(data.errors_mps2)
-            start = np.zeros(problem.horizon) if self._previous is None else \
-                np.append(self._previous[1:], self._previous[-1])
-            starts = [start]
-            if speed_mps < self.config.restart_below_mps:
-                starts.append(np.ones(problem.horizon))
-            best: SolveResult | None = None
-            for x0 in starts:
-                result = solver.solve(params, lower, upper, x0)
-                solve_ms += result.solve_ms
-                if result.success and (best is None or result.objective < best.objective):
-                    best = result
-            if best is not None:
-                return best, solve_ms, events
-            events.append(f"{solver_name} failed: {result.status}")
-        return None, solve_ms, events
+        """Solve from the shifted previous plan (and, when standing, from u = +1 too)."""
+        start = np.zeros(self.config.horizon_steps) if self._previous is None else \
+            np.append(self._previous[1:], self._previous[-1])
+        starts = [start] + ([np.ones_like(start)] if speed_mps < self.config.restart_below_mps else [])
+        return solve_with_rescue(self.vehicle, self.fuel, self.config, self.step_s, data, starts)
 
     def _fall_back(self, obs: Observation, target: float, solve_ms: float, count: int, events: list) -> Advice:
         safe = self.fallback.advise(obs).control_mps2
@@ -240,19 +263,14 @@ class MpcController:
         return Advice(control_mps2=control, target_speed_mps=target, solve_ms=solve_ms, scenarios=count,
                       fallback=True, events=tuple(events))
 
-    def _expected_plan(self, obs: Observation, controls: np.ndarray, scenarios: Scenarios) -> Plan:
-        """The trajectory this controller expects: its scenarios' exact Eq. 1 rollouts, probability-weighted.
+    def _expected_plan(self, obs: Observation, result: SolveResult, scenarios: Scenarios) -> Plan:
+        """The trajectory this controller expects: its scenarios' planned speeds, probability-weighted.
 
         This is what the vehicle behind receives over V2V, so an oracle or an SMPC shares what it
-        expects the erring driver to do, not what a perfect driver would.
+        expects the erring driver to do, not what a perfect driver would. The speeds are the
+        optimiser's own (its smoothed model); positions follow by Eq. 1.
         """
-        M, dt, vp = controls.size, self.step_s, self.vehicle
-        s = np.full(scenarios.size, obs.position_m)
-        v = np.full(scenarios.size, obs.speed_mps)
-        positions, speeds = [obs.position_m], [obs.speed_mps]
-        applied = np.clip(controls[None, :] + scenarios.errors_mps2, vp.u_min_mps2, vp.u_max_mps2)
-        for j in range(M):
-            s, v = vehicle_step(s, v, applied[:, j], dt, vp, EXACT)
-            positions.append(float(scenarios.weights @ s))
-            speeds.append(float(scenarios.weights @ v))
-        return Plan(obs.time_s + dt * np.arange(M + 1), np.array(positions), np.array(speeds), controls.copy())
+        M, dt = result.controls_mps2.size, self.step_s
+        speeds = np.concatenate(([obs.speed_mps], scenarios.weights @ result.speeds_mps[:scenarios.size]))
+        positions = obs.position_m + dt * np.concatenate(([0.0], np.cumsum(speeds[:-1])))
+        return Plan(obs.time_s + dt * np.arange(M + 1), positions, speeds, result.controls_mps2.copy())

@@ -188,6 +188,46 @@ class MpcProblem:
         return {"x": u, "p": p, "f": sum(probs[l] * terms[l][0] for l in range(K)),
                 "g": ca.vertcat(*(t[1] for t in terms))}
 
+    def derivatives(self, mapped: bool = False, options: dict | None = None) -> dict:
+        """The NLP's first and second derivatives, built per scenario and then weighed.
+
+        Returns CasADi functions with the signatures ``sqpmethod`` expects for its options
+        ``jac_fg`` (x, p -> f, grad_f_x, g, jac_g_x) and ``hess_lag`` (x, p, lam_f, lam_g ->
+        hess_gamma_x_x). Differentiating one scenario and summing is 2-3 times cheaper to
+        evaluate than differentiating the weighted sum CasADi would build itself.
+        ``options`` go to both functions (e.g. to compile them).
+        """
+        options = options or {}
+        M, K, nc = self.horizon, self.capacity, self.n_common
+        u, common, errors = ca.SX.sym("u", M), ca.SX.sym("common", nc), ca.SX.sym("errors", M)
+        weight, multipliers = ca.SX.sym("weight"), ca.SX.sym("multipliers", M)
+        cost, speeds = self.scenario(u, common, errors)
+        first = ca.Function("mpc_scenario_jac", [u, common, errors],
+                            [cost, ca.gradient(cost, u), speeds, ca.jacobian(speeds, u)])
+        second = ca.Function("mpc_scenario_hess", [u, common, errors, weight, multipliers],
+                             [ca.densify(ca.hessian(weight * cost + ca.dot(multipliers, speeds), u)[0])])
+        sym = ca.MX.sym if mapped else ca.SX.sym
+        x, p, lam_f, lam_g = sym("x", M), sym("p", self.n_params), sym("lam_f"), sym("lam_g", K * M)
+        shared, paths = p[:nc], ca.reshape(p[nc:nc + K * M], M, K)
+        probs = p[nc + K * M:]
+        duals = ca.reshape(lam_g, M, K)
+        if mapped:
+            costs, grads, g, jac = first.map(K, "serial")(x, ca.repmat(shared, 1, K), paths)
+            hess = second.map(K, "serial")(x, ca.repmat(shared, 1, K), paths, (lam_f * probs).T, duals)
+            hess = ca.mtimes(hess, ca.repmat(ca.DM.eye(M), K, 1))
+            f, grad, g, jac = ca.mtimes(costs, probs), ca.mtimes(grads, probs), ca.vec(g), \
+                ca.vertcat(*ca.horzsplit(jac, M))
+        else:
+            parts = [first(x, shared, paths[:, l]) for l in range(K)]
+            f = sum(probs[l] * parts[l][0] for l in range(K))
+            grad = sum(probs[l] * parts[l][1] for l in range(K))
+            g, jac = ca.vertcat(*(q[2] for q in parts)), ca.vertcat(*(q[3] for q in parts))
+            hess = sum(second(x, shared, paths[:, l], lam_f * probs[l], duals[:, l]) for l in range(K))
+        return {"jac_fg": ca.Function("nlp_jac_fg", [x, p], [f, grad, g, jac], ["x", "p"],
+                                      ["f", "grad_f_x", "g", "jac_g_x"], options),
+                "hess_lag": ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"],
+                                        ["hess_gamma_x_x"], options)}
+
     def pack(self, data: ProblemData) -> np.ndarray:
         """The parameter vector of ``data``, padding unused scenarios with weight 0."""
         M, K = self.horizon, self.capacity

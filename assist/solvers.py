@@ -4,8 +4,10 @@
 * :class:`SqpSolver` is the fast path: CasADi's ``sqpmethod`` with the exact Hessian
   (eigenvalue-clipped to be convex), the dense QP solver ``daqp``, and a monotone line
   search long enough to cross the smoothed zeta kink (CasADi's default of 3 backtracks
-  makes it cycle there). Large scenario capacities use the mapped NLP, compiled to C
-  with CasADi's JIT when a C compiler is available. Optionally it continues in the zeta
+  makes it cycle there). Its derivatives are built per scenario and summed
+  (:meth:`MpcProblem.derivatives`), 2-3 times cheaper than CasADi's own of the summed
+  cost. Large scenario capacities use the mapped NLP and derivatives, compiled to C with
+  CasADi's JIT when a C compiler is available. Optionally it continues in the zeta
   smoothing width: the kink makes the problem multi-modal (each control either coasts
   at the kink or drives), and a smooth problem solved first leads to a better basin
   than the warm start's.
@@ -24,6 +26,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from assist.buffered import BufferedFunction
 from assist.mpc_problem import MpcProblem
 
 SOLVER_NAMES = ("sqp", "ipopt")
@@ -39,8 +42,11 @@ class SolveResult:
     objective: float
     success: bool
     iterations: int
+    """Solver iterations, or -1 where the solver does not report them."""
     status: str
     solve_ms: float
+    speeds_mps: np.ndarray | None = None
+    """Every scenario's planned speeds after each step, shape (capacity, M), from the optimiser's model."""
 
 
 class IpoptSolver:
@@ -76,7 +82,8 @@ class IpoptSolver:
         status = stats.get("return_status", "unknown")
         ok = bool(stats.get("success")) or status == "Solved_To_Acceptable_Level"
         return SolveResult(np.asarray(out["x"]).ravel(), float(out["f"]), ok, int(stats.get("iter_count", 0)),
-                           status, (time.perf_counter() - t0) * 1e3)
+                           status, (time.perf_counter() - t0) * 1e3,
+                           np.asarray(out["g"]).reshape(self.problem.capacity, self.problem.horizon))
 
 
 class SqpSolver:
@@ -92,13 +99,16 @@ class SqpSolver:
         Compile the mapped NLP to C; ``None`` decides by capacity and compiler.
     tol : float
         Dual infeasibility at which it stops.
+    kkt_tol : float
+        Largest stationarity residual accepted as converged (see :meth:`_converged`).
     """
 
     name = "sqp"
 
     def __init__(self, problem: MpcProblem, continuation: tuple[float, ...] = (), compile: bool | None = None,
-                 tol: float = 1e-6, max_iter: int = 60):
-        self.problem, self.continuation = problem, continuation
+                 tol: float = 1e-6, max_iter: int = 60, kkt_tol: float = 1e-4):
+        self.problem, self.continuation, self.kkt_tol = problem, continuation, kkt_tol
+        nlp = problem.nlp()
         if compile is None:
             compile = problem.capacity >= COMPILE_FROM_CAPACITY and c_compiler() is not None
         options = {"qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
@@ -110,45 +120,59 @@ class SqpSolver:
         if compile:
             try:
                 with in_jit_folder():
+                    derivatives = problem.derivatives(mapped=True, options=jit_options())
                     self._solver = ca.nlpsol("mpc_sqp", "sqpmethod", problem.nlp(mapped=True),
-                                             {**options, **jit_options()})
+                                             {**options, **derivatives, **jit_options()})
                 self.compiled = True
             except RuntimeError:  # no working compiler after all: evaluate in CasADi's virtual machine
                 compile = False
         if not compile:
-            self._solver = ca.nlpsol("mpc_sqp", "sqpmethod", problem.nlp(), options)
+            derivatives = problem.derivatives()
+            self._solver = ca.nlpsol("mpc_sqp", "sqpmethod", nlp, {**options, **derivatives})
+        self._call = BufferedFunction(self._solver)
+        self._call.inputs["lbg"][:] = -np.inf
+        x, p = ca.MX.sym("x", problem.horizon), ca.MX.sym("p", problem.n_params)
+        _, grad, _, jac = derivatives["jac_fg"](x, p)
+        self._gradients = BufferedFunction(ca.Function("mpc_gradients", [x, p], [grad, ca.densify(jac)],
+                                                       ["x", "p"], ["grad", "jac"]))
         self._v_max = problem.vehicle.v_max_mps
 
     def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray) -> SolveResult:
         t0 = time.perf_counter()
         u = np.clip(np.asarray(start, dtype=float), lower, upper)
         target = params[MpcProblem.SIGMA]
-        iterations = 0
+        call = self._call
+        call.inputs["lam_x0"][:] = call.inputs["lam_g0"][:] = 0.0
         for sigma in [s for s in self.continuation if s > target] + [target]:
             staged = params.copy()
             staged[MpcProblem.SIGMA] = sigma
-            out = self._solver(x0=u, p=staged, lbx=lower, ubx=upper, lbg=-np.inf, ubg=self._v_max)
-            u = np.clip(np.asarray(out["x"]).ravel(), lower, upper)
-            ok, status, used = self._outcome()
-            iterations += used
-        speeds = np.asarray(out["g"]).ravel()
-        ok = ok and bool(np.all(speeds <= self._v_max + 1e-4)) and bool(np.all(np.isfinite(u)))
-        return SolveResult(u, float(out["f"]), ok, iterations, status, (time.perf_counter() - t0) * 1e3)
+            out = call(x0=u, p=staged, lbx=lower, ubx=upper, ubg=self._v_max)
+            u = np.clip(out["x"], lower, upper)
+        ok, status = self._converged(out, params, lower, upper)
+        return SolveResult(u.copy(), float(out["f"][0]), ok, -1, status, (time.perf_counter() - t0) * 1e3,
+                           out["g"].reshape(self.problem.capacity, self.problem.horizon).copy())
 
-    def _outcome(self) -> tuple[bool, str, int]:
-        """(converged, status, iterations) of the last call.
+    def _converged(self, out, params, lower, upper) -> tuple[bool, str]:
+        """Whether the answer is a KKT point, judged from the answer alone.
 
-        CasADi's ``success`` flag is sometimes false beside ``Solve_Succeeded``, so the
-        status decides. A search direction too small to move is a point the line search
-        cannot improve: accepted, as its feasibility is checked by the caller.
+        CasADi's sqpmethod status is unreliable here: its ``stats()`` raises for some
+        outcomes and otherwise may report a status left over from an earlier solve, which
+        made results depend on what a process had solved before. So feasibility and
+        stationarity, ``grad f + J' lam_g + lam_x = 0``, are checked directly.
         """
-        try:
-            stats = self._solver.stats()
-        except RuntimeError:  # CasADi cannot name some statuses; treat them as failures
-            return False, "unknown", 0
-        status = str(stats.get("return_status"))
-        ok = bool(stats.get("success")) or status in ("Solve_Succeeded", "Search_Direction_Becomes_Too_Small")
-        return ok, status, int(stats.get("iter_count", 0))
+        x, lam_g, lam_x = out["x"], out["lam_g"], out["lam_x"]
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_g)) and np.all(np.isfinite(lam_x))):
+            return False, "not finite"
+        if np.any(x < lower - 1e-8) or np.any(x > upper + 1e-8):
+            return False, "outside the bounds"
+        if out["g"].max() > self._v_max + 1e-4:
+            return False, "speed limit violated"
+        gradients = self._gradients(x=x, p=params)
+        jac = gradients["jac"].reshape(self.problem.capacity * self.problem.horizon, -1, order="F")
+        residual = np.abs(gradients["grad"] + jac.T @ lam_g + lam_x).max()
+        if residual > self.kkt_tol:
+            return False, f"not stationary ({residual:.1e})"
+        return True, "converged"
 
 
 def c_compiler() -> str | None:

@@ -11,11 +11,11 @@ import sys
 import traceback
 
 from sim import software_version
-from study import fit_command, profile_command, reproduce, simulate, tree_command
+from study import bench_command, fit_command, profile_command, reproduce, simulate, sweep, tree_command
 from study.lab import commands as lab_commands
 from study.errors import InputError
 
-SUBCOMMANDS = (simulate, reproduce, tree_command, fit_command, profile_command)
+SUBCOMMANDS = (simulate, reproduce, sweep, tree_command, fit_command, profile_command, bench_command)
 
 
 def build_parser() -> argparse.ArgumentParser:

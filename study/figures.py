@@ -125,3 +125,29 @@ def plot_transition_heatmap(q: np.ndarray, values_mps2: np.ndarray, path: Path, 
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def plot_sweep(table: pd.DataFrame, path: Path) -> Path:
+    """Mean mpg (with its standard deviation) of every variant and controller of a sweep."""
+    variants = list(dict.fromkeys(table.index.get_level_values(0)))
+    controllers = list(dict.fromkeys(table.index.get_level_values(1)))
+    width = 0.8 / max(len(controllers), 1)
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.6 * len(variants) * max(len(controllers), 1) / 2), 4.2))
+    for j, controller in enumerate(controllers):
+        xs, ys, es = [], [], []
+        for i, variant in enumerate(variants):
+            if (variant, controller) in table.index:
+                row = table.loc[(variant, controller)]
+                xs.append(i + (j - (len(controllers) - 1) / 2) * width)
+                ys.append(row["mpg"])
+                es.append(0.0 if pd.isna(row["mpg_std"]) else row["mpg_std"])
+        ax.bar(xs, ys, width, yerr=es, capsize=3, label=controller, color=CONTROLLER_COLOURS.get(controller))
+    ax.set_xticks(range(len(variants)), variants, rotation=15, ha="right")
+    ax.set_ylabel("mpg (mean ± std)")
+    ax.set_ylim(bottom=max(0.0, float(table["mpg"].min()) * 0.85))
+    ax.legend(ncol=min(len(controllers), 4))
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -185,7 +185,7 @@ def build_report(summary: pd.DataFrame, meta: dict) -> str:
         f"- settings: {', '.join(meta['settings']) or 'the shipped scenario files'}",
         f"- zeta smoothing σ = {meta['zeta_width_mps2']:g} m/s²; tree: {meta['tree']}; discount α = "
         f"{meta['discount_per_step']:g} for {', '.join(meta['discounted'])}",
-        f"- wall time: {meta['wall_time_s']:.0f} s on {meta['workers']} workers; driverloop "
+        f"- wall time: {meta['wall_time_s']:.0f} s on {meta['workers']} (workers); driverloop "
         f"{meta['software_version']}",
         "",
         "mpg is the paper's fixed-time figure (after the episode, over whatever distance was covered); the "

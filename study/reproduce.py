@@ -38,7 +38,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value, e.g. controller.mpc.smoothing.zeta_width_mps2=0.05")
     p.add_argument("--label", default="", help="name this variant (prefixes the scenario column)")
-    p.add_argument("--workers", type=int, default=default_workers(), help="processes (default: one per core)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=default_workers(), help="processes (default: one per core)")
+    where.add_argument("--scheduler", help="run on a Dask distributed cluster, tcp://HOST:PORT")
     p.add_argument("--out", type=Path, required=True, help="results folder (a rerun resumes it)")
     p.set_defaults(run=run)
 
@@ -66,7 +68,7 @@ def run(args) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     pending = [t for t in tasks if not t.done()]
-    for _ in run_all(run_episode_task, pending, args.workers, "reproduce"):
+    for _ in run_all(run_episode_task, pending, args.workers, "reproduce", args.scheduler):
         pass
     wall = time.perf_counter() - started
     summary = pd.DataFrame([r for t in tasks for r in read_records(t)], columns=list(SUMMARY_COLUMNS))
@@ -82,7 +84,8 @@ def run(args) -> int:
                 f"p_th {first.controller.mpc.tree.p_th:g}, K {first.controller.mpc.tree.k})",
         "discount_per_step": first.controller.mpc.discount_per_step,
         "discounted": list(first.controller.mpc.discounted),
-        "wall_time_s": wall, "episodes_run": len(pending), "workers": args.workers,
+        "wall_time_s": wall, "episodes_run": len(pending),
+        "workers": args.scheduler or args.workers,
         "software_version": software_version(),
     }
     write_json_atomically(args.out / "meta.json", meta)
