@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from assist.target import TargetSpeedConfig, target_speed
 from sim.messages import Advice, Observation
 from sim.params import VehicleParams
-from sim.validation import require
+from sim.validation import require_non_negative, require_positive
 from sim.vehicle import resistance_mps2
 
 STANDING_MPS = 0.1
@@ -58,11 +58,9 @@ class GlosaConfig:
     hold_brake_mps2: float = 1.5
 
     def __post_init__(self):
-        for name in ("gain_per_s", "accel_mps2", "decel_mps2", "lead_decel_mps2", "hold_brake_mps2"):
-            require(getattr(self, name) > 0, name, "a number > 0", getattr(self, name))
-        for name in ("standstill_gap_m", "time_headway_s", "gap_gain_per_s2", "closing_gain_per_s", "stop_margin_m",
-                     "commit_buffer_s"):
-            require(getattr(self, name) >= 0, name, "a number >= 0", getattr(self, name))
+        require_positive(self, "gain_per_s", "accel_mps2", "decel_mps2", "lead_decel_mps2", "hold_brake_mps2")
+        require_non_negative(self, "standstill_gap_m", "time_headway_s", "gap_gain_per_s2", "closing_gain_per_s",
+                             "stop_margin_m", "commit_buffer_s")
 
 
 def stopping_speed_mps(room_m: float, decel_mps2: float, step_s: float) -> float:

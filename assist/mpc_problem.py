@@ -27,7 +27,7 @@ import numpy as np
 from assist.smoothing import SmoothOps, smooth_positive
 from sim.fuel import fuel_rate_mlps
 from sim.params import FuelParams, VehicleParams
-from sim.validation import require
+from sim.validation import require_non_negative, require_positive
 from sim.vehicle import step as vehicle_step
 
 
@@ -66,10 +66,9 @@ class MpcWeights:
     stop_line_margin_m: float = 1.0
 
     def __post_init__(self):
-        for name in ("fuel_per_m", "gap", "speed", "control", "stop_line_weight", "stop_line_margin_m",
-                     "standstill_gap_m", "time_headway_s"):
-            require(getattr(self, name) >= 0, name, "a number >= 0", getattr(self, name))
-        require(self.gap_scale_m > 0, "gap_scale_m", "a number > 0", self.gap_scale_m)
+        require_non_negative(self, "fuel_per_m", "gap", "speed", "control", "stop_line_weight", "stop_line_margin_m",
+                             "standstill_gap_m", "time_headway_s")
+        require_positive(self, "gap_scale_m")
 
 
 @dataclass(frozen=True, eq=False)

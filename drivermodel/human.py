@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.validation import require
+from sim.validation import require_non_negative, require_positive
 
 HUMAN_RANGES = {"delay_s": (0.5, 1.5), "lag_s": (0.5, 1.0), "noise_mps2": (0.1, 0.2), "correlation_s": (1.0, 5.0)}
 
@@ -32,10 +32,8 @@ class HumanDriverConfig:
     bias_mps2: float = 0.0
 
     def __post_init__(self):
-        require(self.delay_s >= 0, "delay_s", "a number >= 0", self.delay_s)
-        for name in ("lag_s", "correlation_s"):
-            require(getattr(self, name) > 0, name, "a number > 0", getattr(self, name))
-        require(self.noise_mps2 >= 0, "noise_mps2", "a number >= 0", self.noise_mps2)
+        require_non_negative(self, "delay_s", "noise_mps2")
+        require_positive(self, "lag_s", "correlation_s")
 
 
 class HumanDriver:

@@ -6,7 +6,7 @@ where a docstring says the paper does not give them.
 
 from dataclasses import dataclass
 
-from sim.validation import require
+from sim.validation import require, require_non_negative, require_positive
 
 GRAVITY_MPS2 = 9.81
 
@@ -44,10 +44,8 @@ class VehicleParams:
     length_m: float = 4.5
 
     def __post_init__(self):
-        for name in ("mass_kg", "frontal_area_m2", "air_density_kgpm3", "v_max_mps", "length_m"):
-            require(getattr(self, name) > 0, name, "a number > 0", getattr(self, name))
-        require(self.drag_coefficient >= 0, "drag_coefficient", "a number >= 0", self.drag_coefficient)
-        require(self.rolling_coefficient >= 0, "rolling_coefficient", "a number >= 0", self.rolling_coefficient)
+        require_positive(self, "mass_kg", "frontal_area_m2", "air_density_kgpm3", "v_max_mps", "length_m")
+        require_non_negative(self, "drag_coefficient", "rolling_coefficient")
         require(self.u_min_mps2 < 0 < self.u_max_mps2, "u_min_mps2",
                 "u_min_mps2 < 0 < u_max_mps2", (self.u_min_mps2, self.u_max_mps2))
         require(0 <= self.v_min_mps < self.v_max_mps, "v_min_mps",
@@ -87,4 +85,4 @@ class FuelParams:
     idle_rate_mlps: float = 0.1
 
     def __post_init__(self):
-        require(self.idle_rate_mlps >= 0, "idle_rate_mlps", "a number >= 0", self.idle_rate_mlps)
+        require_non_negative(self, "idle_rate_mlps")

@@ -30,3 +30,15 @@ def require(condition: bool, field: str, expected: str, got: object = None) -> N
     """Raise :class:`InvalidField` unless ``condition`` holds."""
     if not condition:
         raise InvalidField(field, expected, got)
+
+
+def require_positive(config, *names: str) -> None:
+    """Every named field of ``config`` is a number > 0."""
+    for name in names:
+        require(getattr(config, name) > 0, name, "a number > 0", getattr(config, name))
+
+
+def require_non_negative(config, *names: str) -> None:
+    """Every named field of ``config`` is a number >= 0."""
+    for name in names:
+        require(getattr(config, name) >= 0, name, "a number >= 0", getattr(config, name))

@@ -20,7 +20,6 @@ multi-modal (the zeta kink), so both its largest value and the share within 1e-6
 reported, with the sign saying which solver found the lower cost.
 """
 
-import argparse
 import json
 import sys
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from sim.params import FuelParams, VehicleParams
 from study.bench_dompc import time_do_mpc
 from study.episodes import build_controllers, build_drivers
 from study.errors import InputError
+from study.subcommand import add_subcommand
 from study.scenario import load_scenario, with_overrides
 
 EXAMPLES = """examples:
@@ -52,13 +52,13 @@ class Recorded:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="time the MPC solvers on recorded SMPC problems",
-                              description=__doc__.splitlines()[0], epilog=EXAMPLES,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_subcommand(
+        subparsers, "bench", help="time the MPC solvers on recorded SMPC problems",
+        description=__doc__.splitlines()[0],
+        examples=EXAMPLES, run=run)
     p.add_argument("--problems", type=int, default=240, help="how many recorded problems (default 240)")
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes they are recorded from")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(run=run)
 
 
 def record_problems(count: int, seed: int) -> list[Recorded]:

@@ -10,6 +10,14 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 
+def saved(fig, path: Path) -> Path:
+    """Lay out, write to ``path`` (PNG, 120 dpi) and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def draw_red_bars(ax, lights: pd.DataFrame, t_end_s: float, y_range: tuple[float, float]) -> None:
     """Red-light intervals as red bars at each stop line's position (the paper's Fig. 2)."""
     lo, hi = y_range
@@ -33,10 +41,7 @@ def plot_space_time(trajectory: pd.DataFrame, lights: pd.DataFrame, path: Path, 
     ax.set_xlim(0, t_end)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return saved(fig, path)
 
 
 def plot_speeds(trajectory: pd.DataFrame, path: Path, title: str) -> Path:
@@ -53,10 +58,7 @@ def plot_speeds(trajectory: pd.DataFrame, path: Path, title: str) -> Path:
     axes[0, 0].legend(loc="upper right")
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return saved(fig, path)
 
 
 CONTROLLER_COLOURS = {"ideal": "tab:green", "passive": "tab:red", "smpc": "tab:blue", "ce": "tab:orange",
@@ -79,10 +81,7 @@ def plot_runs(summary: pd.DataFrame, scenario: str, controllers: tuple[str, ...]
     axes[0, 0].set_ylabel("mpg after the episode")
     axes[0, 0].legend()
     fig.suptitle(f"{scenario}: mpg per run")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return saved(fig, path)
 
 
 def plot_speed_comparison(trajectories: dict[str, pd.DataFrame], path: Path, title: str) -> Path:
@@ -99,10 +98,7 @@ def plot_speed_comparison(trajectories: dict[str, pd.DataFrame], path: Path, tit
     axes[0, 0].legend(loc="lower right", ncol=len(trajectories))
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("time (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return saved(fig, path)
 
 
 def plot_transition_heatmap(q: np.ndarray, values_mps2: np.ndarray, path: Path, title: str,
@@ -121,10 +117,7 @@ def plot_transition_heatmap(q: np.ndarray, values_mps2: np.ndarray, path: Path, 
             ax.text(b, a, text, ha="center", va="center", fontsize=8, color="white" if q[a, b] < 0.6 else "black")
     fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="probability")
     ax.set_title(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return saved(fig, path)
 
 
 def plot_sweep(table: pd.DataFrame, path: Path) -> Path:
@@ -147,7 +140,4 @@ def plot_sweep(table: pd.DataFrame, path: Path) -> Path:
     ax.set_ylim(bottom=max(0.0, float(table["mpg"].min()) * 0.85))
     ax.legend(ncol=min(len(controllers), 4))
     ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return saved(fig, path)

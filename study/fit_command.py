@@ -1,6 +1,5 @@
 """``driverloop fit``: recorded sessions or error logs to a driver profile."""
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -15,6 +14,7 @@ from drivermodel.synthetic import PAPER_TRANSITION
 from sim.validation import InvalidField
 from study.error_logs import input_files, read_runs
 from study.errors import InputError
+from study.subcommand import add_subcommand
 
 EXAMPLES = """examples:
   driverloop fit results/lab/sub-07 --bins -0.3,-0.15,0,0.15,0.3 -o profiles/sub-07.json
@@ -24,11 +24,11 @@ EXAMPLES = """examples:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "fit", help="fit a driver profile from recorded errors",
+    p = add_subcommand(
+        subparsers, "fit", help="fit a driver profile from recorded errors",
         description="Fit a driver's error bins and transition matrix from session folders or TSV/CSV/Parquet files "
                     "with a column error_mps2 (or error_bin) and optionally run.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples=EXAMPLES, run=run)
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="session folders or data files")
     p.add_argument("--bins", required=True, help="bin values v1,v2,... (m/s^2) or auto:K for K quantile bins")
     p.add_argument("--prior", default="paper", help="paper (the paper's Q), uniform, or a profile file (default paper)")
@@ -36,7 +36,6 @@ def add_parser(subparsers) -> None:
                    help="pseudo-observations per row of the prior (default 10)")
     p.add_argument("--driver-id", help="driver id in the profile (default: the output file's name)")
     p.add_argument("-o", "--output", type=Path, required=True, help="profile JSON to write")
-    p.set_defaults(run=run)
 
 
 def parse_bins(text: str, errors: np.ndarray | None) -> ErrorBins:

@@ -1,6 +1,5 @@
 """``driverloop profile show|compare``: read, draw and compare driver profiles."""
 
-import argparse
 import json
 from pathlib import Path
 
@@ -8,6 +7,7 @@ import numpy as np
 
 from drivermodel.profile import DriverProfile, ProfileError, load_profile
 from study.errors import InputError
+from study.subcommand import add_subcommand
 from study.figures import plot_transition_heatmap
 
 EXAMPLES = """examples:
@@ -18,9 +18,10 @@ EXAMPLES = """examples:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("profile", help="show or compare driver profiles",
-                              description="Show a driver profile (Q with counts and intervals) or compare two.",
-                              epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = add_subcommand(
+        subparsers, "profile", help="show or compare driver profiles",
+        description="Show a driver profile (Q with counts and intervals) or compare two.",
+        examples=EXAMPLES, run=None)
     sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
     show = sub.add_parser("show", help="print Q with counts and intervals; --plot draws a heatmap")
     show.add_argument("profile", help="profile name or JSON file")

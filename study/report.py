@@ -5,6 +5,8 @@ Every figure is computed from ``summary.csv``; nothing here is tuned or typed in
 the paper's own numbers, which are quoted for comparison.
 """
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
@@ -146,29 +148,56 @@ def safety_lines(summary: pd.DataFrame) -> list[str]:
     return lines
 
 
-def interpretation(summary: pd.DataFrame, scenarios: list[str]) -> list[str]:
-    """What the gap recovered says, phrased from the numbers."""
+def fuel_cut_shares(episodes: Path, scenario: str, controllers: list[str]) -> dict[str, tuple[float, float]]:
+    """Per controller: the share of moving time in fuel cut (u^f < 0), and the share of
+    steps whose advice was a glide (u < 0) that the driver's error turned into fuel on."""
+    shares = {}
+    for controller in controllers:
+        files = sorted(episodes.glob(f"{scenario}__{controller}__seed*.parquet"))
+        if not files:
+            continue
+        frames = [pd.read_parquet(f, columns=["speed_mps", "advised_control_mps2", "applied_control_mps2"])
+                  for f in files]
+        t = pd.concat(frames)
+        moving = t[t["speed_mps"] > 0.1]
+        glides = moving[moving["advised_control_mps2"] < 0]
+        shares[controller] = (float((moving["applied_control_mps2"] < 0).mean()),
+                              float((glides["applied_control_mps2"] >= 0).mean()) if len(glides) else float("nan"))
+    return shares
+
+
+def interpretation(summary: pd.DataFrame, scenarios: list[str], episodes: Path | None) -> list[str]:
+    """What the gap recovered says, and the mechanism behind it, from the numbers."""
     lines = []
     for scenario in scenarios:
         rows = gap_rows(summary, scenario)
         ideal = [r["ideal"] for r in rows if "ideal" in r]
-        if not ideal:
-            continue
-        values = ", ".join(f"{r['ideal'].value:+.2f}" for r in rows if "ideal" in r)
-        significant = [r for r in rows if "ideal" in r and r["ideal"].excludes_zero()]
-        lines.append(f"- {scenario}: smpc recovers {values} of the passive→ideal gap for vehicles 1–{len(ideal)} "
-                     f"(paper: {PAPER_GAP[0]:.2f}–{PAPER_GAP[1]:.2f}); the 95% interval excludes zero for "
-                     f"{len(significant)} of {len(ideal)} vehicles.")
+        if ideal:
+            values = ", ".join(f"{r['ideal'].value:+.2f}" for r in rows if "ideal" in r)
+            significant = sum(r["ideal"].excludes_zero() for r in rows if "ideal" in r)
+            lines.append(f"- {scenario}: smpc recovers {values} of the passive→ideal gap for vehicles 1–{len(ideal)} "
+                         f"(paper: {PAPER_GAP[0]:.2f}–{PAPER_GAP[1]:.2f}); the 95% interval excludes zero for "
+                         f"{significant} of {len(ideal)} vehicles.")
+        if episodes is not None:
+            shares = fuel_cut_shares(episodes, scenario, controllers_in(summary[summary["scenario"] == scenario]))
+            if shares:
+                lines.append(f"- {scenario}, share of moving time in fuel cut (u^f < 0), and of advised glides "
+                             "(u < 0) that the driver's error turned into fuel on: " +
+                             "; ".join(f"{c} {a:.0%}, {b:.0%}" for c, (a, b) in shares.items()))
     lines += [
         "",
-        "Why the gain is small under the paper's own model: above u^f = 0, Eq. 2 is linear in the applied "
-        "control, so a zero-mean error changes fuel only through the ζ switch at u^f = 0 and through "
-        "second-order effects on speed. The paper's chain has small conditional means (−0.045 to +0.03 m/s² "
-        "in scenario 1), so an SMPC that expects this driver's errors has little to plan against that a "
-        "passive controller does not already do. What driver error does cost is tracking and the chance of "
-        "crossing into braking; the SMPC hedges against both by planning further from the bounds. Where a "
-        "driver's errors are biased, depend on the command, or are long-correlated, knowing them pays; the "
-        "personalisation studies measure that.",
+        "Why: the fuel model (Eq. 2) is linear in the applied control above u^f = 0 and drops to the idle "
+        "rate below it, so the cheapest way to drive is to accelerate and then glide in fuel cut just below "
+        "u^f = 0. A plan that glides there needs the driver to hit it exactly: an error of either sign flips "
+        "ζ and turns the fuel back on, which is what driver error costs. The oracle, knowing each error, "
+        "cancels it and glides like the ideal driver. A controller that knows only the error's distribution "
+        "cannot cancel its unpredictable part, and keeping every likely error below the kink means braking "
+        "harder than gliding, whose lost speed costs more fuel to regain than the fuel cut saves. So under "
+        "the paper's chain, whose errors are weakly correlated with small conditional means, knowing the "
+        "driver buys little: what the SMPC can exploit is the part of the next errors that the last one "
+        "predicts. Personalisation pays for drivers whose errors persist (see the persistent-driver study), "
+        "and the size of the whole effect depends on the optimiser's smoothing σ of the kink (see the σ "
+        "studies).",
     ]
     return lines
 
@@ -210,7 +239,8 @@ def build_report(summary: pd.DataFrame, meta: dict) -> str:
             lines += gap_table(summary, scenario, methods)
         lines += ["", "### Ordering", ""]
         lines += ordering_lines(summary, scenario)
-    lines += ["", "## What the gain is", ""] + interpretation(summary, scenarios)
+    episodes = Path(meta["episodes"]) if meta.get("episodes") else None
+    lines += ["", "## What the gain is", ""] + interpretation(summary, scenarios, episodes)
     lines += ["", "## Safety", ""] + safety_lines(summary)
     lines += ["", "## Solver", ""] + solver_table(summary)
     return "\n".join(lines) + "\n"

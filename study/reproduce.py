@@ -1,6 +1,5 @@
 """``driverloop reproduce``: the paper's Tables 1 and 2, the 30-run comparison, and figures."""
 
-import argparse
 import json
 import time
 from pathlib import Path
@@ -10,6 +9,7 @@ import pandas as pd
 from assist.mpc_controller import MPC_CONTROLLERS
 from sim import software_version
 from study.errors import InputError
+from study.subcommand import add_subcommand
 from study.executor import default_workers, run_all
 from study.figures import plot_runs, plot_space_time, plot_speed_comparison
 from study.report import build_report
@@ -25,11 +25,11 @@ EXAMPLES = """examples:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "reproduce", help="the paper's tables and figures over paired seeds",
+    p = add_subcommand(
+        subparsers, "reproduce", help="the paper's tables and figures over paired seeds",
         description="Run every controller on the same seeds (common random numbers) for the paper's scenarios "
                     "and write summary.csv, report.md and the figures.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples=EXAMPLES, run=run)
     p.add_argument("--runs", type=int, default=30, help="paired seeds per scenario (default 30)")
     p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--scenarios", default="1,2", help="1, 2 (the paper's) or scenario files, comma-separated")
@@ -42,7 +42,6 @@ def add_parser(subparsers) -> None:
     where.add_argument("--workers", type=int, default=default_workers(), help="processes (default: one per core)")
     where.add_argument("--scheduler", help="run on a Dask distributed cluster, tcp://HOST:PORT")
     p.add_argument("--out", type=Path, required=True, help="results folder (a rerun resumes it)")
-    p.set_defaults(run=run)
 
 
 def scenario_names(text: str) -> list[str]:
@@ -86,7 +85,7 @@ def run(args) -> int:
         "discounted": list(first.controller.mpc.discounted),
         "wall_time_s": wall, "episodes_run": len(pending),
         "workers": args.scheduler or args.workers,
-        "software_version": software_version(),
+        "software_version": software_version(), "episodes": str(args.out / "episodes"),
     }
     write_json_atomically(args.out / "meta.json", meta)
     (args.out / "report.md").write_text(build_report(summary, meta))

@@ -1,6 +1,5 @@
 """``driverloop simulate``: one headless episode."""
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -12,6 +11,7 @@ from study.episodes import run_scenario
 from study.figures import plot_space_time, plot_speeds
 from study.results import episode_summary, vehicle_table, write_episode
 from study.scenario import CONTROLLER_NAMES, load_scenario, with_overrides
+from study.subcommand import add_subcommand
 
 EXAMPLES = """examples:
   driverloop simulate --scenario paper-1 --out results/paper-1
@@ -21,10 +21,10 @@ EXAMPLES = """examples:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "simulate", help="run one headless episode",
+    p = add_subcommand(
+        subparsers, "simulate", help="run one headless episode",
         description="Run one headless episode and write trajectory.parquet, summary.json and figures.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples=EXAMPLES, run=run)
     p.add_argument("--scenario", default="paper-1", help="paper-1, paper-2 or a scenario TOML file (default paper-1)")
     p.add_argument("--controller", choices=CONTROLLER_NAMES, help="override the scenario's controller")
     p.add_argument("--driver", choices=DRIVER_KINDS, help="override the scenario's driver")
@@ -33,7 +33,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
     p.add_argument("--out", type=Path, required=True, help="results folder")
     p.add_argument("--json", action="store_true", help="print the summary JSON on stdout and nothing else")
-    p.set_defaults(run=run)
 
 
 def run(args) -> int:

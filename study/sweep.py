@@ -18,7 +18,6 @@ a Dask distributed cluster. Each episode's files are written as it finishes, and
 skips finished ones, so an interrupted sweep resumes.
 """
 
-import argparse
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ from assist.mpc_controller import MPC_CONTROLLERS
 from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
+from study.subcommand import add_subcommand
 from study.executor import default_workers, run_all
 from study.figures import plot_sweep
 from study.scenario import load_scenario
@@ -105,17 +105,16 @@ def load_grid(path: Path) -> Grid:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "sweep", help="run a grid of episodes on a process pool or a Dask cluster",
+    p = add_subcommand(
+        subparsers, "sweep", help="run a grid of episodes on a process pool or a Dask cluster",
         description="Run every cell of a grid (scenarios x controllers x driver profiles x variants x seeds), "
                     "writing each episode as it finishes; a rerun resumes.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples=EXAMPLES, run=run)
     p.add_argument("grid", type=Path, help="grid TOML")
     p.add_argument("--out", type=Path, required=True, help="results folder (a rerun resumes it)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=int, default=default_workers(), help="local processes (default: cores)")
     where.add_argument("--scheduler", help="a Dask distributed scheduler, tcp://HOST:PORT")
-    p.set_defaults(run=run)
 
 
 def run(args) -> int:

@@ -1,6 +1,5 @@
 """``driverloop tree``: the scenario tree an SMPC would plan with, from a driver profile."""
 
-import argparse
 import json
 
 import numpy as np
@@ -8,6 +7,7 @@ import numpy as np
 from assist.scenario_tree import TREE_METHODS, ScenarioTree, TreeConfig
 from drivermodel.profile import ProfileError, load_profile
 from study.errors import InputError
+from study.subcommand import add_subcommand
 
 EXAMPLES = """examples:
   driverloop tree --profile paper-scenario-1 --root 2 --horizon 10 --method sampled --seed 0 --json
@@ -18,11 +18,11 @@ EXAMPLES = """examples:
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "tree", help="print the scenario tree of a driver profile",
+    p = add_subcommand(
+        subparsers, "tree", help="print the scenario tree of a driver profile",
         description="Build the scenario tree of a driver profile from a root error bin. Each scenario's "
                     "probability is the product of the Q entries along its path from the root.",
-        epilog=EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples=EXAMPLES, run=run)
     p.add_argument("--profile", required=True, help="profile name (e.g. paper-scenario-1) or JSON file")
     p.add_argument("--root", type=int, required=True, help="the last measured error bin (0-based)")
     p.add_argument("--horizon", type=int, default=10, help="M, future steps per path (default 10)")
@@ -33,7 +33,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--p-th", type=float, default=1e-4, help="p_th of sampled (default 1e-4)")
     p.add_argument("--seed", type=int, default=0, help="seed of sampled (default 0)")
     p.add_argument("--json", action="store_true", help="print the tree as JSON")
-    p.set_defaults(run=run)
 
 
 def run(args) -> int:

@@ -129,3 +129,15 @@ def test_the_installed_console_script_runs_and_finds_its_shipped_data(tmp_path):
 def test_the_ideal_controller_refuses_an_erring_driver(tmp_path, capsys):
     assert main(["simulate", "--controller", "ideal", "--driver", "markov", "--out", str(tmp_path)]) == 2
     assert "--driver markov" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["paper-1", "paper-2"])
+def test_the_shipped_scenario_files_list_the_defaults_but_for_their_bins(name):
+    from dataclasses import replace
+
+    from study.scenario import Scenario, load_scenario
+
+    scenario = load_scenario(name)
+    default = Scenario()
+    assert scenario.world == default.world and scenario.controller == default.controller
+    assert replace(scenario.driver, bins_mps2=default.driver.bins_mps2) == default.driver

@@ -100,3 +100,18 @@ def test_a_bad_grid_exits_2_naming_the_key(text, named, tmp_path, capsys):
 def test_an_unreachable_scheduler_exits_2(grid_file, tmp_path, capsys):
     assert main(["sweep", str(grid_file), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)]) == 2
     assert "--scheduler" in capsys.readouterr().err
+
+
+def test_bench_reports_every_backend_in_its_json_contract(capsys):
+    import json
+
+    assert main(["bench", "--problems", "12", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["problems"] == 12 and doc["scenarios"] >= 1
+    names = {b["name"] for b in doc["backends"]}
+    assert {"smpc", "sqp", "ipopt-cold", "ipopt-warm"} <= names
+    for b in doc["backends"]:
+        assert {"name", "median_ms", "p95_ms", "speedup_vs_ipopt_cold", "speedup_vs_ipopt_warm",
+                "max_rel_objective_diff"} <= set(b)
+    cold = next(b for b in doc["backends"] if b["name"] == "ipopt-cold")
+    assert cold["speedup_vs_ipopt_cold"] == 1.0 and cold["max_rel_objective_diff"] == 0.0

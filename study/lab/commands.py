@@ -1,6 +1,5 @@
 """``driverloop session``, ``driverloop calibrate`` and ``driverloop recover``."""
 
-import argparse
 import math
 import os
 from pathlib import Path
@@ -9,6 +8,7 @@ import numpy as np
 import pygame
 
 from study.errors import InputError
+from study.subcommand import add_subcommand
 from study.lab.calibration import DEFAULT_FILE, calibrate_from_samples, save_calibration
 from study.lab.hud import Hud
 from study.lab.live import LiveSettings
@@ -25,11 +25,11 @@ SESSION_EXAMPLES = """examples:
 
 
 def add_session_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "session", help="run a lab session with a participant (or headless, with a synthetic driver)",
+    p = add_subcommand(
+        subparsers, "session", help="run a lab session with a participant (or headless, with a synthetic driver)",
         description="Run the protocol's blocks in the participant's counterbalanced order, record them in a "
                     "BIDS-style folder and write the participant's fitted profile.",
-        epilog=SESSION_EXAMPLES, formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples=SESSION_EXAMPLES, run=run_session_command)
     p.add_argument("--participant", required=True, help="participant id with a number, e.g. P07")
     p.add_argument("--session", type=int, default=1, help="session number (default 1)")
     p.add_argument("--protocol", help="protocol TOML (default: the shipped default protocol)")
@@ -47,7 +47,6 @@ def add_session_parser(subparsers) -> None:
     p.add_argument("--speed-noise", type=float, default=0.0,
                    help="noise of the simulated speed sensor (m/s); > 0 measures the error with the Kalman filter")
     p.add_argument("--out", type=Path, required=True, help="root folder of the recordings")
-    p.set_defaults(run=run_session_command)
 
 
 def run_session_command(args) -> int:
@@ -92,14 +91,12 @@ def run_session_command(args) -> int:
 
 
 def add_recover_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "recover", help="close runs that a crash left unfinished, marked aborted",
+    p = add_subcommand(
+        subparsers, "recover", help="close runs that a crash left unfinished, marked aborted",
         description="Drop the partial last line of each file of an interrupted run and mark its sidecar "
                     "'aborted', so that driverloop fit can read it.",
-        epilog="examples:\n  driverloop recover lab-data/sub-P07/ses-1\n",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples="examples:\n  driverloop recover lab-data/sub-P07/ses-1\n", run=run_recover)
     p.add_argument("path", type=Path, help="a session folder (or any folder above it), or one run's file")
-    p.set_defaults(run=run_recover)
 
 
 def run_recover(args) -> int:
@@ -114,16 +111,14 @@ def run_recover(args) -> int:
 
 
 def add_calibrate_parser(subparsers) -> None:
-    p = subparsers.add_parser(
-        "calibrate", help="calibrate pedals or a joystick",
+    p = add_subcommand(
+        subparsers, "calibrate", help="calibrate pedals or a joystick",
         description="Walk the participant through releasing every pedal, then pressing the throttle and the brake "
                     "fully; store the result for the device's GUID.",
-        epilog="examples:\n  driverloop calibrate\n  driverloop calibrate --device 1 --calibration lab/calibration.json\n",
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        examples="examples:\n  driverloop calibrate\n  driverloop calibrate --device 1 --calibration lab/calibration.json\n", run=run_calibrate)
     p.add_argument("--device", type=int, default=0, help="joystick index (default 0)")
     p.add_argument("--calibration", type=Path, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
     p.add_argument("--deadzone", type=float, default=0.05, help="share of pedal travel read as released")
-    p.set_defaults(run=run_calibrate)
 
 
 def run_calibrate(args) -> int:

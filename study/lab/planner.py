@@ -56,11 +56,13 @@ def build_controller(spec: PlannerSpec):
 
 
 def warm_up(controller, observation: Observation) -> None:
-    """Build (and compile) every problem capacity the condition can need, before the block starts."""
+    """Build (and compile) every problem capacity the condition can need, and the solvers that
+    rescue a stalled solve, before the block starts."""
     config = controller.config
     largest = controller.error_model.scenarios(0, controller.bins.zero_bin, config.horizon_steps).size
     for capacity in config.capacities:
-        ProblemLibrary.get(controller.vehicle, controller.fuel, config, controller.step_s, capacity, config.solver)
+        for solver in (config.solver, "sqp-rescue", "ipopt-backup") if config.solver == "sqp" else (config.solver,):
+            ProblemLibrary.get(controller.vehicle, controller.fuel, config, controller.step_s, capacity, solver)
         if capacity >= largest:
             break
     controller.advise(observation)
