@@ -113,6 +113,18 @@ class GlosaController:
         control = min(max(control, vp.u_min_mps2), vp.u_max_mps2)
         return Advice(control_mps2=control, target_speed_mps=target)
 
+    def following_cap_mps2(self, obs: Observation) -> float:
+        """The largest control that keeps a safe gap to the vehicle ahead (car following only).
+
+        Used as a safety layer over other controllers' advice: a 1.5 s time gap capped by a
+        Gipps-style safe speed leaves room for a driver who reacts late.
+        """
+        v = obs.speed_mps
+        accel = self._following_accel(obs)
+        if v < STANDING_MPS and accel <= 0.0:
+            return -self.config.hold_brake_mps2
+        return min(max(accel + resistance_mps2(v, self.vehicle), self.vehicle.u_min_mps2), self.vehicle.u_max_mps2)
+
     def _following_accel(self, obs: Observation) -> float:
         """Car following: a desired time gap, capped by a Gipps-style safe speed."""
         c, dt, v = self.config, obs.step_s, obs.speed_mps

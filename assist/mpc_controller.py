@@ -64,6 +64,12 @@ class MpcConfig:
         Scenario capacities the problem is built for.
     restart_below_mps : float
         Speed below which a second solve starts from u = +1 m/s^2.
+    safety_filter : bool
+        Cap the advice by GLOSA's car-following rule (a 1.5 s time gap, capped by a
+        Gipps-style safe speed). The paper's gap term R keeps a constant 10 m spacing at
+        equal speeds (a 0.3 s time gap at 20 m/s): safe for the paper's drivers, but
+        drivers who react late (the ``human`` driver, a participant) run into the car
+        ahead. Off by default, as in the paper; the lab's protocols turn it on.
     """
 
     horizon_steps: int = 10
@@ -76,6 +82,7 @@ class MpcConfig:
     continuation_mps2: tuple[float, ...] = ()
     capacities: tuple[int, ...] = (1, 8, 16, 24, 32, 48, 64)
     restart_below_mps: float = 1.0
+    safety_filter: bool = False
 
     def __post_init__(self):
         require(self.horizon_steps >= 1, "horizon_steps", "an integer >= 1", self.horizon_steps)
@@ -185,6 +192,7 @@ class MpcController:
         self.fallback, self.estimator = fallback, estimator
         self.discount = config.discount_per_step if kind in config.discounted else 0.0
         self._previous: np.ndarray | None = None
+        self._shifts = 0  # steps the previous plan has been shifted by fallbacks
         self.recorder = None  # optional callable(problem_data, scenarios) for benchmarks
 
     def forget_plan(self) -> None:
@@ -210,8 +218,12 @@ class MpcController:
         result, solve_ms, events = self._solve(data, scenarios.size, obs.speed_mps)
         if result is None:
             return self._fall_back(obs, target, solve_ms, scenarios.size, events)
-        self._previous = result.controls_mps2
-        return Advice(control_mps2=float(result.controls_mps2[0]), target_speed_mps=target,
+        self._previous, self._shifts = result.controls_mps2, 0
+        control, filtered = float(result.controls_mps2[0]), False
+        if self.config.safety_filter and obs.predecessor is not None:
+            cap = self.fallback.following_cap_mps2(obs)
+            control, filtered = min(control, cap), cap < control
+        return Advice(control_mps2=control, target_speed_mps=target, filtered=filtered,
                       plan=self._expected_plan(obs, result, scenarios), solve_ms=solve_ms,
                       scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
                       events=tuple(events))
@@ -251,9 +263,11 @@ class MpcController:
         return solve_with_rescue(self.vehicle, self.fuel, self.config, self.step_s, data, starts)
 
     def _fall_back(self, obs: Observation, target: float, solve_ms: float, count: int, events: list) -> Advice:
+        """The shifted previous plan, capped by GLOSA's safe rules; GLOSA alone once it runs out."""
         safe = self.fallback.advise(obs).control_mps2
-        if self._previous is not None and self._previous.size > 1:
-            self._previous = self._previous[1:]
+        if self._previous is not None and self._shifts < self.config.horizon_steps - 1:
+            self._previous = np.append(self._previous[1:], self._previous[-1])
+            self._shifts += 1
             control = min(float(self._previous[0]), safe)
             events.append("fallback: shifted previous plan, capped by safe stopping")
         else:

@@ -58,7 +58,7 @@ class EpisodeResult:
 TRAJECTORY_COLUMNS = (
     "time_s", "vehicle", "position_m", "speed_mps", "advised_control_mps2", "applied_control_mps2",
     "error_mps2", "driver_error_mps2", "fuel_ml", "target_speed_mps", "next_light", "light_phase",
-    "gap_m", "solve_ms", "scenarios", "covered_probability", "fallback",
+    "gap_m", "solve_ms", "scenarios", "covered_probability", "fallback", "filtered",
 )
 
 
@@ -163,4 +163,5 @@ def _append_row(cols, t, vehicle, position, speed, advice: Advice, applied, inte
     cols["scenarios"].append(0 if advice.scenarios is None else advice.scenarios)
     cols["covered_probability"].append(np.nan if advice.covered_probability is None else advice.covered_probability)
     cols["fallback"].append(advice.fallback)
+    cols["filtered"].append(advice.filtered)
 

@@ -106,6 +106,8 @@ class Advice:
         Probability mass those scenarios cover (scenario trees only).
     fallback : bool
         True when the controller could not solve and used its safe fallback.
+    filtered : bool
+        True when a safety layer lowered the advice below the plan's first control.
     events : tuple of str
         Things worth logging (a fallback's reason, a restart, ...).
     """
@@ -117,4 +119,5 @@ class Advice:
     scenarios: int | None = None
     covered_probability: float | None = None
     fallback: bool = False
+    filtered: bool = False
     events: tuple[str, ...] = field(default_factory=tuple)

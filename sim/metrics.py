@@ -49,6 +49,8 @@ class VehicleMetrics:
         RMS of applied minus advised control.
     fallbacks :
         Steps on which the controller used its safe fallback.
+    filtered_steps :
+        Steps on which a safety layer lowered the advice.
     solve_ms_median, solve_ms_p95 :
         Controller solve time per step, or ``None`` for controllers that solve nothing.
     scenarios_median :
@@ -71,6 +73,7 @@ class VehicleMetrics:
     collisions: int
     rms_tracking_error_mps2: float
     fallbacks: int
+    filtered_steps: int
     solve_ms_median: float | None
     solve_ms_p95: float | None
     scenarios_median: float | None
@@ -141,6 +144,7 @@ def vehicle_metrics(vehicle: int, rows: pd.DataFrame, final_position_m: float, f
         collisions=collisions,
         rms_tracking_error_mps2=float(math.sqrt(np.mean(error ** 2))),
         fallbacks=int(rows["fallback"].sum()),
+        filtered_steps=int(rows["filtered"].sum()),
         solve_ms_median=float(np.median(solve)) if solve.size else None,
         solve_ms_p95=float(np.percentile(solve, 95)) if solve.size else None,
         scenarios_median=float(np.median(scenarios)) if scenarios.size else None,

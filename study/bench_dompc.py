@@ -49,6 +49,7 @@ def time_do_mpc(states: list[tuple[float, float, float]], values_mps2: np.ndarra
     mpc.settings.store_full_solution = False
     mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0}
     mpc.set_objective(lterm=model.aux["stage"], mterm=model.x["v"] * 0)
+    mpc.set_rterm(u=0.0)  # our cost has no term on control changes either
     mpc.bounds["lower", "_u", "u"] = vehicle.u_min_mps2 - values_mps2.min()
     mpc.bounds["upper", "_u", "u"] = vehicle.u_max_mps2 - values_mps2.max()
     mpc.bounds["upper", "_x", "v"] = vehicle.v_max_mps

@@ -19,7 +19,7 @@ SUMMARY_COLUMNS = (
     "scenario", "controller", "seed", "vehicle", "mpg", "fuel_ml", "distance_m", "idle_s", "stops",
     "red_violations", "collisions", "min_gap_m", "fallbacks", "solve_ms_median", "solve_ms_p95",
     "scenarios_median", "covered_probability_median", "route_mpg", "route_fuel_ml", "travel_time_s",
-    "rms_tracking_error_mps2",
+    "rms_tracking_error_mps2", "filtered_steps",
 )
 
 

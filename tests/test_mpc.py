@@ -168,6 +168,30 @@ def test_the_fallback_takes_over_on_an_injected_solver_failure(monkeypatch):
     assert all(m.red_violations == 0 and m.collisions == 0 for m in result.vehicles)
 
 
+def test_after_a_fallback_the_next_solve_starts_from_a_full_horizon(monkeypatch):
+    real_get, calls, starts = ProblemLibrary.get, {"n": 0}, []
+
+    class FailsOnStepThree:
+        def __init__(self, real):
+            self.real = real
+
+        def solve(self, params, lower, upper, start):
+            starts.append(np.asarray(start).size)
+            calls["n"] += 1
+            if 7 <= calls["n"] <= 12:  # every solver of a few steps fails
+                return SolveResult(np.full(M, np.nan), np.nan, False, 0, "injected failure", 0.1)
+            return self.real.solve(params, lower, upper, start)
+
+    monkeypatch.setattr(ProblemLibrary, "get", staticmethod(
+        lambda *args: (lambda problem, real: (problem, FailsOnStepThree(real)))(*real_get(*args))))
+    world = WorldConfig(duration_s=10.0, fleet=replace(WorldConfig().fleet, initial_positions_m=(0.0,)))
+    controller = MpcController("passive", world.vehicle, world.fuel, MpcConfig(), TargetSpeedConfig(), NoError(),
+                               BINS, 0.5, GlosaController(world.vehicle))
+    result = run_episode(world, [controller], [PerfectDriver()], seed=0)
+    assert result.trajectory["fallback"].sum() >= 1 and not result.trajectory["fallback"].iloc[-1]
+    assert set(starts) == {M}
+
+
 def test_error_models_give_the_scenarios_their_controllers_assume():
     horizon = 4
     np.testing.assert_array_equal(NoError().scenarios(0, 3, horizon).errors_mps2, np.zeros((1, horizon)))
@@ -233,3 +257,13 @@ def test_an_smpc_that_learns_online_moves_its_model_towards_the_driver():
     # the learned conditional mean error from the zero bin moves from the paper's towards the driver's
     assert abs(learned[2] @ values - heavy[2] @ values) < abs(paper[2] @ values - heavy[2] @ values) / 2
     assert controllers[0].error_model.chain.transition[2] @ values == pytest.approx(learned[2] @ values)
+
+
+def test_the_safety_layer_keeps_late_reacting_drivers_off_the_car_ahead():
+    unsafe = load_scenario("paper-1", ('driver.kind="human"',))
+    safe = load_scenario("paper-1", ('driver.kind="human"', "controller.mpc.safety_filter=true"))
+    without = run_scenario(with_overrides(unsafe, controller="passive", duration_s=200.0), seed=2)
+    with_layer = run_scenario(with_overrides(safe, controller="passive", duration_s=200.0), seed=2)
+    assert sum(m.collisions for m in without.vehicles) > 0  # the paper's gap term is too close for them
+    assert sum(m.collisions for m in with_layer.vehicles) == 0
+    assert with_layer.vehicles[0].filtered_steps == 0 and with_layer.vehicles[1].filtered_steps > 0

@@ -75,9 +75,10 @@ class Protocol:
     lead_vehicle_gap_m : float
         A simulated car starts this far ahead (0: drive alone).
     planner_settings : tuple of str
-        ``key=value`` scenario overrides for the lab's SMPC (as ``--set``). The default
-        plans with the 16 most probable paths: a fixed tree size keeps the solve time
-        steady, which a real-time session needs.
+        ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
+        plans with the 16 most probable paths (a fixed tree size keeps the solve time
+        steady, which a real-time session needs) and caps the advice by the safe
+        car-following rule, since a person reacts late.
     """
 
     name: str = "protocol"
@@ -88,7 +89,8 @@ class Protocol:
     population_profile: str = "paper-scenario-1"
     prior_strength: float = 10.0
     lead_vehicle_gap_m: float = 40.0
-    planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16")
+    planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
+                                         "controller.mpc.safety_filter=true")
 
     def __post_init__(self):
         require(len(self.blocks) >= 1, "blocks", "at least one experimental block")
