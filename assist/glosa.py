@@ -43,6 +43,11 @@ class GlosaConfig:
         its current speed, it would arrive at least this long after the green opens.
     hold_brake_mps2 : float
         Brake held while standing (so that pedal error does not creep the car over the line).
+    reaction_s : float
+        The driver's reaction time assumed by the safe speed behind a vehicle ahead (Gipps'
+        tau): the follower covers ``w * reaction_s`` at its new speed w before its braking
+        starts. 0 plans for a driver who brakes on the next step; a late-reacting driver
+        needs about its delay plus its lag.
     """
 
     gain_per_s: float = 0.6
@@ -56,22 +61,24 @@ class GlosaConfig:
     stop_margin_m: float = 2.0
     commit_buffer_s: float = 0.5
     hold_brake_mps2: float = 1.5
+    reaction_s: float = 0.0
 
     def __post_init__(self):
         require_positive(self, "gain_per_s", "accel_mps2", "decel_mps2", "lead_decel_mps2", "hold_brake_mps2")
         require_non_negative(self, "standstill_gap_m", "time_headway_s", "gap_gain_per_s2", "closing_gain_per_s",
-                             "stop_margin_m", "commit_buffer_s")
+                             "stop_margin_m", "commit_buffer_s", "reaction_s")
 
 
-def stopping_speed_mps(room_m: float, decel_mps2: float, step_s: float) -> float:
-    """Highest speed from which forward-Euler braking at ``decel_mps2`` stops within ``room_m``.
+def stopping_speed_mps(room_m: float, decel_mps2: float, step_s: float, reaction_s: float = 0.0) -> float:
+    """Highest speed w from which a driver who reacts ``reaction_s`` late stops within ``room_m``.
 
-    Under ``s' = s + dt v`` braking from speed w covers about ``w^2/(2b) + w dt/2``.
+    Under ``s' = s + dt v`` braking from speed w at ``decel_mps2`` covers about
+    ``w^2/(2b) + w dt/2``; the reaction adds ``w * reaction_s`` (Gipps' safe speed).
     """
     if room_m <= 0.0:
         return 0.0
-    half = decel_mps2 * step_s / 2.0
-    return -half + math.sqrt(half * half + 2.0 * decel_mps2 * room_m)
+    lead_in = decel_mps2 * (step_s / 2.0 + reaction_s)
+    return -lead_in + math.sqrt(lead_in * lead_in + 2.0 * decel_mps2 * room_m)
 
 
 class GlosaController:
@@ -133,5 +140,5 @@ class GlosaController:
         desired = c.standstill_gap_m + c.time_headway_s * v
         comfort = c.gap_gain_per_s2 * (gap - desired) + c.closing_gain_per_s * (lead.speed_mps - v)
         room = gap + dt * (lead.speed_mps - v) - c.standstill_gap_m + lead.speed_mps ** 2 / (2.0 * c.lead_decel_mps2)
-        safe = (stopping_speed_mps(room, c.decel_mps2, dt) - v) / dt
+        safe = (stopping_speed_mps(room, c.decel_mps2, dt, c.reaction_s) - v) / dt
         return min(comfort, safe)

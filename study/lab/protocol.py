@@ -90,7 +90,7 @@ class Protocol:
     prior_strength: float = 10.0
     lead_vehicle_gap_m: float = 40.0
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
-                                         "controller.mpc.safety_filter=true")
+                                         "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0")
 
     def __post_init__(self):
         require(len(self.blocks) >= 1, "blocks", "at least one experimental block")
