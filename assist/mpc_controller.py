@@ -65,11 +65,12 @@ class MpcConfig:
     restart_below_mps : float
         Speed below which a second solve starts from u = +1 m/s^2.
     safety_filter : bool
-        Cap the advice by GLOSA's car-following rule (a 1.5 s time gap, capped by a
-        Gipps-style safe speed). The paper's gap term R keeps a constant 10 m spacing at
-        equal speeds (a 0.3 s time gap at 20 m/s): safe for the paper's drivers, but
-        drivers who react late (the ``human`` driver, a participant) run into the car
-        ahead. Off by default, as in the paper; the lab's protocols turn it on.
+        Cap the advice by GLOSA's car-following rule (a 1.5 s time gap, capped by Gipps'
+        safe speed for a driver who reacts ``GlosaConfig.reaction_s`` late). The paper's
+        gap term R keeps a constant 10 m spacing at equal speeds (a 0.3 s time gap at
+        20 m/s): safe for the paper's drivers, but drivers who react late (the ``human``
+        driver, a participant) run into the car ahead. Off by default, as in the paper;
+        the lab's protocols turn it on.
     """
 
     horizon_steps: int = 10

@@ -71,8 +71,8 @@ def run(args) -> int:
         pass
     wall = time.perf_counter() - started
     earlier = args.out / "meta.json"
-    if earlier.exists():  # a resumed reproduction: its wall time adds to the earlier runs'
-        wall += json.loads(earlier.read_text()).get("wall_time_s", 0.0) if len(pending) < len(tasks) else 0.0
+    if len(pending) < len(tasks) and earlier.exists():  # resumed: add the earlier runs' wall time
+        wall += json.loads(earlier.read_text()).get("wall_time_s", 0.0)
     summary = pd.DataFrame([r for t in tasks for r in read_records(t)], columns=list(SUMMARY_COLUMNS))
     summary = summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
     summary.to_csv(args.out / "summary.csv", index=False)

@@ -78,7 +78,7 @@ class Protocol:
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
         steady, which a real-time session needs) and caps the advice by the safe
-        car-following rule, since a person reacts late.
+        car-following rule, with a safe speed that allows for a person's 1 s reaction.
     """
 
     name: str = "protocol"
