@@ -23,8 +23,7 @@ def test_route_time_and_fuel_end_where_the_route_line_is_crossed():
         "time_s": np.arange(8) * 0.5, "position_m": np.arange(8) * 5.0, "speed_mps": np.full(8, 10.0),
         "fuel_ml": np.ones(8), "gap_m": np.full(8, np.nan), "advised_control_mps2": np.zeros(8),
         "applied_control_mps2": np.full(8, 0.1), "solve_ms": np.full(8, np.nan), "scenarios": np.zeros(8), "covered_probability": np.full(8, np.nan),
-        "fallback": np.zeros(8, dtype=bool),
-        "filtered": np.zeros(8, dtype=bool)})
+        "fallback": np.zeros(8, dtype=bool), "filtered": np.zeros(8, dtype=bool)})
     crossings = pd.DataFrame({"vehicle": [], "light": [], "time_s": [], "phase": []})
     m = vehicle_metrics(1, rows, final_position_m=40.0, final_gap_m=None, crossings=crossings,
                         route_end_m=25.0, step_s=0.5)

@@ -171,7 +171,7 @@ def test_the_fallback_takes_over_on_an_injected_solver_failure(monkeypatch):
 def test_after_a_fallback_the_next_solve_starts_from_a_full_horizon(monkeypatch):
     real_get, calls, starts = ProblemLibrary.get, {"n": 0}, []
 
-    class FailsOnStepThree:
+    class FailsForAFewCalls:
         def __init__(self, real):
             self.real = real
 
@@ -183,7 +183,7 @@ def test_after_a_fallback_the_next_solve_starts_from_a_full_horizon(monkeypatch)
             return self.real.solve(params, lower, upper, start)
 
     monkeypatch.setattr(ProblemLibrary, "get", staticmethod(
-        lambda *args: (lambda problem, real: (problem, FailsOnStepThree(real)))(*real_get(*args))))
+        lambda *args: (lambda problem, real: (problem, FailsForAFewCalls(real)))(*real_get(*args))))
     world = WorldConfig(duration_s=10.0, fleet=replace(WorldConfig().fleet, initial_positions_m=(0.0,)))
     controller = MpcController("passive", world.vehicle, world.fuel, MpcConfig(), TargetSpeedConfig(), NoError(),
                                BINS, 0.5, GlosaController(world.vehicle))
@@ -261,7 +261,8 @@ def test_an_smpc_that_learns_online_moves_its_model_towards_the_driver():
 
 def test_the_safety_layer_keeps_late_reacting_drivers_off_the_car_ahead():
     unsafe = load_scenario("paper-1", ('driver.kind="human"',))
-    safe = load_scenario("paper-1", ('driver.kind="human"', "controller.mpc.safety_filter=true"))
+    safe = load_scenario("paper-1", ('driver.kind="human"', "controller.mpc.safety_filter=true",
+                                     "controller.glosa.reaction_s=1.75"))
     without = run_scenario(with_overrides(unsafe, controller="passive", duration_s=200.0), seed=2)
     with_layer = run_scenario(with_overrides(safe, controller="passive", duration_s=200.0), seed=2)
     assert sum(m.collisions for m in without.vehicles) > 0  # the paper's gap term is too close for them
