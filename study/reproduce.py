@@ -65,14 +65,12 @@ def run(args) -> int:
                          label=_label(args.label, loaded[name].name))
              for name in scenarios for controller in controllers for seed in seeds]
     args.out.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
     pending = [t for t in tasks if not t.done()]
+    earlier_s = _earlier_wall_time_s(args.out / "meta.json") if len(pending) < len(tasks) else 0.0
+    started = time.perf_counter()
     for _ in run_all(run_episode_task, pending, args.workers, "reproduce", args.scheduler):
         pass
-    wall = time.perf_counter() - started
-    earlier = args.out / "meta.json"
-    if len(pending) < len(tasks) and earlier.exists():  # resumed: add the earlier runs' wall time
-        wall += json.loads(earlier.read_text()).get("wall_time_s", 0.0)
+    wall = time.perf_counter() - started + earlier_s
     summary = pd.DataFrame([r for t in tasks for r in read_records(t)], columns=list(SUMMARY_COLUMNS))
     summary = summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
     summary.to_csv(args.out / "summary.csv", index=False)
@@ -96,6 +94,17 @@ def run(args) -> int:
     print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {args.out}/summary.csv, "
           f"report.md and figures")
     return 0
+
+
+def _earlier_wall_time_s(meta_path: Path) -> float:
+    """Wall time of the runs a resumed reproduction builds on (0 when they left no meta.json)."""
+    if not meta_path.exists():
+        return 0.0
+    try:
+        return float(json.loads(meta_path.read_text())["wall_time_s"])
+    except (ValueError, KeyError, TypeError):
+        raise InputError(f"{meta_path}: field 'wall_time_s': expected a JSON object with a number of seconds "
+                         "(delete the file to resume without it)") from None
 
 
 def _label(label: str, name: str) -> str:

@@ -58,6 +58,19 @@ def test_a_rerun_resumes_without_redoing_finished_episodes(reproduced, capsys):
     assert (reproduced / "summary.csv").read_text() == before
 
 
+def test_a_resume_over_an_unreadable_meta_file_exits_2_and_keeps_the_episodes(reproduced, capsys):
+    meta = reproduced / "meta.json"
+    kept, episodes = meta.read_text(), sorted(p.name for p in (reproduced / "episodes").iterdir())
+    meta.write_text("{not json")
+    try:
+        assert main([*ARGS, "--out", str(reproduced)]) == 2
+        err = capsys.readouterr().err
+        assert "meta.json" in err and "wall_time_s" in err and len(err.strip().splitlines()) == 1
+        assert sorted(p.name for p in (reproduced / "episodes").iterdir()) == episodes
+    finally:
+        meta.write_text(kept)
+
+
 @pytest.mark.parametrize("argv, named", [
     (["--runs", "0"], "--runs"), (["--controllers", "magic"], "--controllers"),
     (["--scenarios", "nope.toml"], "nope.toml"), (["--set", "world.duration_s=\"x\""], "world.duration_s"),
