@@ -18,6 +18,7 @@ Two safeguards (DESIGN 3.5):
   and counted.
 """
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +72,12 @@ class MpcConfig:
         20 m/s): safe for the paper's drivers, but drivers who react late (the ``human``
         driver, a participant) run into the car ahead. Off by default, as in the paper;
         the lab's protocols turn it on.
+    reaction_steps : int
+        Control steps the driver acts late; the advice is planned for the step it will be
+        acted on. The plan's first ``reaction_steps`` controls are fixed to the advice
+        already given, the advice shown is the plan's control after them, and the
+        driver's error is measured against the advice it is acting on (a predictor for a
+        known input delay). 0, as in the paper, plans for a driver who acts at once.
     """
 
     horizon_steps: int = 10
@@ -84,6 +91,7 @@ class MpcConfig:
     capacities: tuple[int, ...] = (1, 8, 16, 24, 32, 48, 64)
     restart_below_mps: float = 1.0
     safety_filter: bool = False
+    reaction_steps: int = 0
 
     def __post_init__(self):
         require(self.horizon_steps >= 1, "horizon_steps", "an integer >= 1", self.horizon_steps)
@@ -94,6 +102,8 @@ class MpcConfig:
         require(len(self.capacities) >= 1 and all(a < b for a, b in zip(self.capacities, self.capacities[1:]))
                 and self.capacities[0] >= 1, "capacities", "increasing integers >= 1", list(self.capacities))
         require(self.restart_below_mps >= 0, "restart_below_mps", "a number >= 0", self.restart_below_mps)
+        require(0 <= self.reaction_steps < self.horizon_steps, "reaction_steps",
+                "an integer >= 0 and below horizon_steps", self.reaction_steps)
 
 
 class ProblemLibrary:
@@ -145,10 +155,11 @@ def solve_with_rescue(vehicle: VehicleParams, fuel: FuelParams, config: MpcConfi
     for solver_name in chain:
         problem, solver = ProblemLibrary.get(vehicle, fuel, config, step_s, capacity, solver_name)
         params = problem.pack(data)
-        lower, upper = problem.control_bounds(data.errors_mps2)
+        lower, upper = problem.control_bounds(data.errors_mps2, data.committed_mps2)
+        limits = problem.speed_limits(data.committed_mps2.size)
         best: SolveResult | None = None
         for x0 in starts if failed is None else [failed.controls_mps2]:
-            result = solver.solve(params, lower, upper, x0)
+            result = solver.solve(params, lower, upper, x0, limits)
             solve_ms += result.solve_ms
             if result.success and (best is None or result.objective < best.objective):
                 best = result
@@ -194,6 +205,7 @@ class MpcController:
         self.discount = config.discount_per_step if kind in config.discounted else 0.0
         self._previous: np.ndarray | None = None
         self._shifts = 0  # steps the previous plan has been shifted by fallbacks
+        self._given: deque[float] = deque(maxlen=config.reaction_steps + 1)  # the latest advice, oldest first
         self.recorder = None  # optional callable(problem_data, scenarios) for benchmarks
 
     def forget_plan(self) -> None:
@@ -206,28 +218,47 @@ class MpcController:
         lead_s = lead_v = None
         if obs.predecessor is not None:
             lead_s, lead_v = obs.predecessor.predicted(obs.time_s + dt * np.arange(1, M + 1))
-        root = self.bins.zero_bin if obs.last_error_mps2 is None else int(self.bins.bin_of(obs.last_error_mps2))
-        if self.estimator is not None and obs.last_error_mps2 is not None:
+        error = self._acted_on_error(obs.last_error_mps2)
+        root = self.bins.zero_bin if error is None else int(self.bins.bin_of(error))
+        if self.estimator is not None and error is not None:
             self.estimator.update(root)
             if hasattr(self.error_model, "update_chain"):
                 self.error_model.update_chain(self.estimator.chain())
         scenarios = self._fit_capacity(self.error_model.scenarios(obs.step, root, M))
+        committed = np.array(list(self._given)[1:] if len(self._given) > self.config.reaction_steps else self._given)
         data = ProblemData(obs.position_m, obs.speed_mps, target, lead_s, lead_v, line, closed,
-                           scenarios.errors_mps2, scenarios.weights, self.discount)
+                           scenarios.errors_mps2, scenarios.weights, self.discount, committed)
         if self.recorder is not None:
             self.recorder(data, scenarios)
         result, solve_ms, events = self._solve(data, scenarios.size, obs.speed_mps)
         if result is None:
-            return self._fall_back(obs, target, solve_ms, scenarios.size, events)
+            return self._given_advice(self._fall_back(obs, target, solve_ms, scenarios.size, events))
         self._previous, self._shifts = result.controls_mps2, 0
-        control, filtered = float(result.controls_mps2[0]), False
+        control, filtered = float(result.controls_mps2[committed.size]), False
         if self.config.safety_filter and obs.predecessor is not None:
             cap = self.fallback.following_cap_mps2(obs)
             control, filtered = min(control, cap), cap < control
-        return Advice(control_mps2=control, target_speed_mps=target, filtered=filtered,
+        return self._given_advice(Advice(control_mps2=control, target_speed_mps=target, filtered=filtered,
                       plan=self._expected_plan(obs, result, scenarios), solve_ms=solve_ms,
                       scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
-                      events=tuple(events))
+                      events=tuple(events)))
+
+    def _acted_on_error(self, last_error_mps2: float | None) -> float | None:
+        """The last step's error against the advice the driver was acting on then.
+
+        The episode measures the error against the advice of the same step; a driver who
+        acts ``reaction_steps`` late was following the advice given that many steps before.
+        """
+        d = self.config.reaction_steps
+        if d == 0 or last_error_mps2 is None or len(self._given) <= d:
+            return last_error_mps2
+        applied = self._given[-1] + last_error_mps2
+        return applied - self._given[-1 - d]
+
+    def _given_advice(self, advice: Advice) -> Advice:
+        """Remember the advice shown, which the plans of the next steps must keep to."""
+        self._given.append(advice.control_mps2)
+        return advice
 
     def _target_and_stop_line(self, obs: Observation):
         """Eq. 4 target, the stop line, and which planned states must stay behind it."""
@@ -269,7 +300,8 @@ class MpcController:
         if self._previous is not None and self._shifts < self.config.horizon_steps - 1:
             self._previous = np.append(self._previous[1:], self._previous[-1])
             self._shifts += 1
-            control = min(float(self._previous[0]), safe)
+            acted_on = min(self.config.reaction_steps, self._previous.size - 1)
+            control = min(float(self._previous[acted_on]), safe)
             events.append("fallback: shifted previous plan, capped by safe stopping")
         else:
             self._previous = None

@@ -19,7 +19,7 @@ bounds on u, passed at solve time. Parameters are packed into one vector, so the
 built once per scenario capacity and reused for every solve.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -93,6 +93,9 @@ class ProblemData:
         Scenario probabilities, summing to 1.
     discount_per_step : float
         alpha of Eq. 7; 0 gives the undiscounted Eq. 3.
+    committed_mps2 : array (d,)
+        Advice already given that a late-reacting driver has yet to act on: the plan's
+        first d controls are fixed to it (empty: every control is free).
     """
 
     position_m: float
@@ -105,6 +108,7 @@ class ProblemData:
     errors_mps2: np.ndarray
     weights: np.ndarray
     discount_per_step: float
+    committed_mps2: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class MpcProblem:
@@ -247,7 +251,23 @@ class MpcProblem:
         return np.concatenate([head, lead_s, lead_v, np.asarray(data.closed_steps, dtype=float),
                                padded.ravel(), probs])
 
-    def control_bounds(self, errors_mps2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Box bounds on u that keep u + omega within [u_min, u_max] in every scenario."""
+    def speed_limits(self, committed_steps: int = 0) -> np.ndarray:
+        """Upper bounds on g, every scenario's speed after each step (scenario-major).
+
+        The speeds after the first ``committed_steps`` steps follow from advice already
+        given, so no plan can change them; only the later ones are held to v_max.
+        """
+        per_step = np.where(np.arange(self.horizon) < committed_steps, np.inf, self.vehicle.v_max_mps)
+        return np.tile(per_step, self.capacity)
+
+    def control_bounds(self, errors_mps2: np.ndarray, committed_mps2: np.ndarray | tuple = ()
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Box bounds on u that keep u + omega within [u_min, u_max] in every scenario.
+
+        The first ``len(committed_mps2)`` controls are fixed to the advice already given.
+        """
         errors = np.atleast_2d(errors_mps2)
-        return (self.vehicle.u_min_mps2 - errors.min(axis=0), self.vehicle.u_max_mps2 - errors.max(axis=0))
+        lower, upper = self.vehicle.u_min_mps2 - errors.min(axis=0), self.vehicle.u_max_mps2 - errors.max(axis=0)
+        d = len(committed_mps2)
+        lower[:d] = upper[:d] = committed_mps2
+        return lower, upper

@@ -74,10 +74,11 @@ class IpoptSolver:
         self._solver = ca.nlpsol("mpc_ipopt", "ipopt", problem.nlp(), options)
         self._v_max = problem.vehicle.v_max_mps
 
-    def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray) -> SolveResult:
+    def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray,
+              speed_limits: np.ndarray | None = None) -> SolveResult:
         t0 = time.perf_counter()
         out = self._solver(x0=np.clip(start, lower, upper), p=params, lbx=lower, ubx=upper,
-                           lbg=-np.inf, ubg=self._v_max)
+                           lbg=-np.inf, ubg=self._v_max if speed_limits is None else speed_limits)
         stats = self._solver.stats()
         status = stats.get("return_status", "unknown")
         ok = bool(stats.get("success")) or status == "Solved_To_Acceptable_Level"
@@ -135,10 +136,11 @@ class SqpSolver:
         _, grad, _, jac = derivatives["jac_fg"](x, p)
         self._gradients = BufferedFunction(ca.Function("mpc_gradients", [x, p], [grad, ca.densify(jac)],
                                                        ["x", "p"], ["grad", "jac"]))
-        self._v_max = problem.vehicle.v_max_mps
 
-    def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray) -> SolveResult:
+    def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray,
+              speed_limits: np.ndarray | None = None) -> SolveResult:
         t0 = time.perf_counter()
+        limits = self.problem.speed_limits() if speed_limits is None else speed_limits
         u = np.clip(np.asarray(start, dtype=float), lower, upper)
         target = params[MpcProblem.SIGMA]
         call = self._call
@@ -146,26 +148,29 @@ class SqpSolver:
         for sigma in [s for s in self.continuation if s > target] + [target]:
             staged = params.copy()
             staged[MpcProblem.SIGMA] = sigma
-            out = call(x0=u, p=staged, lbx=lower, ubx=upper, ubg=self._v_max)
+            out = call(x0=u, p=staged, lbx=lower, ubx=upper, ubg=limits)
             u = np.clip(out["x"], lower, upper)
-        ok, status = self._converged(out, params, lower, upper)
+        ok, status = self._converged(out, params, lower, upper, limits)
         return SolveResult(u.copy(), float(out["f"][0]), ok, -1, status, (time.perf_counter() - t0) * 1e3,
                            out["g"].reshape(self.problem.capacity, self.problem.horizon).copy())
 
-    def _converged(self, out, params, lower, upper) -> tuple[bool, str]:
+    def _converged(self, out, params, lower, upper, limits) -> tuple[bool, str]:
         """Whether the answer is a KKT point, judged from the answer alone.
 
         CasADi's sqpmethod status is unreliable here: its ``stats()`` raises for some
         outcomes and otherwise may report a status left over from an earlier solve, which
         made results depend on what a process had solved before. So feasibility and
-        stationarity, ``grad f + J' lam_g + lam_x = 0``, are checked directly.
+        stationarity, ``grad f + J' lam_g + lam_x = 0``, are checked directly. Controls
+        fixed by equal bounds are set by clipping, so only the free ones are checked
+        against their bounds.
         """
         x, lam_g, lam_x = out["x"], out["lam_g"], out["lam_x"]
         if not (np.all(np.isfinite(x)) and np.all(np.isfinite(lam_g)) and np.all(np.isfinite(lam_x))):
             return False, "not finite"
-        if np.any(x < lower - 1e-8) or np.any(x > upper + 1e-8):
+        free = lower < upper
+        if np.any(x[free] < lower[free] - 1e-8) or np.any(x[free] > upper[free] + 1e-8):
             return False, "outside the bounds"
-        if out["g"].max() > self._v_max + 1e-4:
+        if np.any(out["g"].ravel() > limits + 1e-4):
             return False, "speed limit violated"
         gradients = self._gradients(x=x, p=params)
         jac = gradients["jac"].reshape(self.problem.capacity * self.problem.horizon, -1, order="F")

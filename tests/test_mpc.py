@@ -141,7 +141,7 @@ def test_one_zero_error_scenario_gives_exactly_the_ideal_advice():
 
 
 class FailingSolver:
-    def solve(self, params, lower, upper, start):
+    def solve(self, params, lower, upper, start, speed_limits=None):
         return SolveResult(np.full(M, np.nan), np.nan, False, 0, "injected failure", 0.1)
 
 
@@ -175,12 +175,12 @@ def test_after_a_fallback_the_next_solve_starts_from_a_full_horizon(monkeypatch)
         def __init__(self, real):
             self.real = real
 
-        def solve(self, params, lower, upper, start):
+        def solve(self, params, lower, upper, start, speed_limits=None):
             starts.append(np.asarray(start).size)
             calls["n"] += 1
             if 7 <= calls["n"] <= 12:  # every solver of a few steps fails
                 return SolveResult(np.full(M, np.nan), np.nan, False, 0, "injected failure", 0.1)
-            return self.real.solve(params, lower, upper, start)
+            return self.real.solve(params, lower, upper, start, speed_limits)
 
     monkeypatch.setattr(ProblemLibrary, "get", staticmethod(
         lambda *args: (lambda problem, real: (problem, FailsForAFewCalls(real)))(*real_get(*args))))
