@@ -225,7 +225,7 @@ class MpcController:
             if hasattr(self.error_model, "update_chain"):
                 self.error_model.update_chain(self.estimator.chain())
         scenarios = self._fit_capacity(self.error_model.scenarios(obs.step, root, M))
-        committed = np.array(list(self._given)[1:] if len(self._given) > self.config.reaction_steps else self._given)
+        committed = self._committed()
         data = ProblemData(obs.position_m, obs.speed_mps, target, lead_s, lead_v, line, closed,
                            scenarios.errors_mps2, scenarios.weights, self.discount, committed)
         if self.recorder is not None:
@@ -238,10 +238,16 @@ class MpcController:
         if self.config.safety_filter and obs.predecessor is not None:
             cap = self.fallback.following_cap_mps2(obs)
             control, filtered = min(control, cap), cap < control
-        return self._given_advice(Advice(control_mps2=control, target_speed_mps=target, filtered=filtered,
-                      plan=self._expected_plan(obs, result, scenarios), solve_ms=solve_ms,
-                      scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
-                      events=tuple(events)))
+        advice = Advice(control_mps2=control, target_speed_mps=target, filtered=filtered,
+                        plan=self._expected_plan(obs, result, scenarios), solve_ms=solve_ms,
+                        scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
+                        events=tuple(events))
+        return self._given_advice(advice)
+
+    def _committed(self) -> np.ndarray:
+        """The advice given that the driver has yet to act on: the latest ``reaction_steps``."""
+        given = list(self._given)
+        return np.array(given[-self.config.reaction_steps:] if self.config.reaction_steps else [])
 
     def _acted_on_error(self, last_error_mps2: float | None) -> float | None:
         """The last step's error against the advice the driver was acting on then.
