@@ -72,13 +72,12 @@ class IpoptSolver:
             options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
                             "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8})
         self._solver = ca.nlpsol("mpc_ipopt", "ipopt", problem.nlp(), options)
-        self._v_max = problem.vehicle.v_max_mps
 
     def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray,
               speed_limits: np.ndarray | None = None) -> SolveResult:
         t0 = time.perf_counter()
         out = self._solver(x0=np.clip(start, lower, upper), p=params, lbx=lower, ubx=upper,
-                           lbg=-np.inf, ubg=self._v_max if speed_limits is None else speed_limits)
+                           lbg=-np.inf, ubg=self.problem.speed_limits() if speed_limits is None else speed_limits)
         stats = self._solver.stats()
         status = stats.get("return_status", "unknown")
         ok = bool(stats.get("success")) or status == "Solved_To_Acceptable_Level"
