@@ -1,7 +1,8 @@
 """The ``driverloop`` command line: one entry point, one subcommand per job.
 
 Exit statuses: 0 for success, 2 for bad input (a one-line message, no traceback),
-1 for an internal failure (set ``DRIVERLOOP_DEBUG=1`` for the traceback).
+1 for an internal failure (set ``DRIVERLOOP_DEBUG=1`` for the traceback), 130 after
+SIGINT (Ctrl-C) and 143 after SIGTERM (128 + the signal's number).
 """
 
 import argparse
@@ -13,7 +14,7 @@ import traceback
 from sim import software_version
 from study import bench_command, fit_command, profile_command, reproduce, simulate, sweep, tree_command
 from study.lab import commands as lab_commands
-from study.errors import InputError
+from study.errors import InputError, Terminated, end_on_signals
 
 SUBCOMMANDS = (simulate, reproduce, sweep, tree_command, fit_command, profile_command, bench_command)
 
@@ -52,14 +53,18 @@ def joined_negative_values(argv: list[str]) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     args = build_parser().parse_args(joined_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    end_on_signals()
     try:
         return args.run(args)
     except InputError as exc:
         print(f"driverloop: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("driverloop: interrupted", file=sys.stderr)
+        print("driverloop: interrupted by SIGINT", file=sys.stderr)
         return 130
+    except Terminated as exc:
+        print(f"driverloop: terminated by {exc}", file=sys.stderr)
+        return exc.exit_status
     except Exception as exc:  # an internal failure: one line, unless debugging
         if os.environ.get("DRIVERLOOP_DEBUG"):
             traceback.print_exc()

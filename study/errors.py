@@ -1,5 +1,35 @@
-"""The error that the command line reports as bad input (exit status 2)."""
+"""The errors that the command line reports as bad input (exit 2) or as a signal (128 + N)."""
+
+import signal
 
 
 class InputError(Exception):
     """Bad input from the user: a file, a field or a flag. Its message is one line."""
+
+
+class Terminated(BaseException):
+    """A signal (SIGTERM, SIGHUP) asked the run to end.
+
+    A ``BaseException``, like ``KeyboardInterrupt``, so that no ``except Exception``
+    swallows it on the way out: every ``finally`` runs, children are ended and the run
+    is marked aborted, and the command line exits with ``128 + signum``.
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + self.signum
+
+
+def raise_terminated(signum: int, frame) -> None:
+    """A signal handler that turns SIGTERM (or SIGHUP) into :class:`Terminated`."""
+    raise Terminated(signum)
+
+
+def end_on_signals() -> None:
+    """Make SIGTERM and SIGHUP end this process as cleanly as Ctrl-C (SIGINT) does."""
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, raise_terminated)
