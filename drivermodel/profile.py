@@ -16,7 +16,6 @@ profiles are JSON only, never pickle or eval. Extra fields (``description``,
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -27,6 +26,7 @@ from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
 from driverloop_data import resource
 from sim import software_version
+from sim.files import write_json_atomically
 from sim.validation import InvalidField
 
 SCHEMA = "driverloop.profile/1"
@@ -199,13 +199,7 @@ def save_profile(profile: DriverProfile, path: str | os.PathLike) -> Path:
     """Write a profile atomically (a crash never leaves half a file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    text = json.dumps(profile.to_json(), indent=2, allow_nan=False) + "\n"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    write_json_atomically(path, profile.to_json(), indent=2, allow_nan=False)
     return path
 
 

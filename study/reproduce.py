@@ -8,13 +8,14 @@ import pandas as pd
 
 from assist.mpc_controller import MPC_CONTROLLERS
 from sim import software_version
+from sim.files import write_json_atomically
 from study.errors import InputError
 from study.subcommand import add_subcommand
 from study.executor import default_workers, run_all
 from study.figures import plot_runs, plot_space_time, plot_speed_comparison
 from study.report import build_report
 from study.scenario import load_scenario
-from study.tasks import SUMMARY_COLUMNS, EpisodeTask, read_records, run_episode_task, write_json_atomically
+from study.tasks import SUMMARY_COLUMNS, EpisodeTask, read_records, run_episode_task
 
 EXAMPLES = """examples:
   driverloop reproduce --out results/reproduce

@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 from assist.mpc_controller import MPC_CONTROLLERS
+from sim.files import write_json_atomically
 from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
@@ -32,7 +33,7 @@ from study.subcommand import add_subcommand
 from study.executor import default_workers, run_all
 from study.figures import plot_sweep
 from study.scenario import load_scenario
-from study.tasks import SUMMARY_COLUMNS, EpisodeTask, read_records, run_episode_task, write_json_atomically
+from study.tasks import SUMMARY_COLUMNS, EpisodeTask, read_records, run_episode_task
 
 EXAMPLES = """examples:
   driverloop sweep grid.toml --out results/sweep

@@ -7,11 +7,10 @@ A task whose record file exists is finished, so an interrupted study resumes.
 """
 
 import json
-import os
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+from sim.files import write_json_atomically
 from study.episodes import run_scenario
 from study.scenario import load_scenario, with_overrides
 
@@ -94,11 +93,3 @@ def run_episode_task(task: EpisodeTask) -> list[dict]:
 def read_records(task: EpisodeTask) -> list[dict]:
     """The records a finished task wrote."""
     return json.loads(task.record_path.read_text())["records"]
-
-
-def write_json_atomically(path: Path, document) -> None:
-    """Write JSON so that a reader sees the whole file or none of it."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        json.dump(document, handle, allow_nan=True)
-    os.replace(tmp, path)

@@ -17,9 +17,10 @@ overwritten: a new run takes the next run number. A run whose sidecar still says
 import json
 import os
 import re
-import tempfile
 import time
 from pathlib import Path
+
+from sim.files import write_json_atomically
 
 BEH_COLUMNS = (
     "onset_s", "block", "condition", "step", "position_m", "speed_mps", "advised_control_mps2",
@@ -43,13 +44,9 @@ def next_run_number(folder: Path) -> int:
     return max(runs, default=0) + 1
 
 
-def write_json_atomically(path: Path, document: dict) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        json.dump(document, handle, indent=2, allow_nan=False, default=str)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+def write_sidecar(path: Path, document: dict) -> None:
+    """A sidecar, atomically, in strict JSON (BIDS readers reject NaN)."""
+    write_json_atomically(path, document, indent=2, allow_nan=False)
 
 
 class RunRecorder:
@@ -78,7 +75,7 @@ class RunRecorder:
             self._files[kind] = (handle, columns)
         self.sidecar = {"participant": participant, "session": session, "run": run, "status": "running",
                         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **sidecar}
-        write_json_atomically(self.sidecar_path, self.sidecar)
+        write_sidecar(self.sidecar_path, self.sidecar)
         self._last_sync = time.monotonic()
         self.rows = 0
 
@@ -108,7 +105,7 @@ class RunRecorder:
 
     def update_sidecar(self, **fields) -> None:
         self.sidecar.update(fields)
-        write_json_atomically(self.sidecar_path, self.sidecar)
+        write_sidecar(self.sidecar_path, self.sidecar)
 
     def close(self, status: str = "complete", **fields) -> None:
         """Finish the run: sync everything and mark the sidecar ``complete`` (or ``aborted``)."""
@@ -152,7 +149,7 @@ def recover(path: Path) -> list[Path]:
             handle.write("\t".join((_cell(last_onset), "0", "aborted", "run recovered after a crash")) + "\n")
         sidecar.update(status="aborted", recovered=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=kept["beh"],
                        last_onset_s=last_onset)
-        write_json_atomically(sidecar_path, sidecar)
+        write_sidecar(sidecar_path, sidecar)
         changed.append(sidecar_path)
     return changed
 
