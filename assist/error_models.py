@@ -1,4 +1,4 @@
-"""What each MPC controller assumes about the driver's future errors (DESIGN 3.8).
+"""What each MPC controller assumes about the driver's future errors (docs/design.md §3.8).
 
 Every model turns what the controller knows at step k (the last measured error, and
 for the oracle the driver itself) into scenarios: error paths omega(k..k+M-1), one per

@@ -7,7 +7,7 @@ scenarios' planned speeds, probability-weighted). The problem is built
 once per scenario capacity (1, 8, 16, 24, 32, 48, 64 by default) and reused; fewer scenarios
 are padded with weight 0.
 
-Two safeguards (DESIGN 3.5):
+Two safeguards (docs/design.md §3.5):
 
 * **Standstill restart.** Below ``restart_below_mps`` the problem is solved again from
   u = +1 m/s^2 and the better optimum kept: IPOPT-like local solvers otherwise find
@@ -26,7 +26,7 @@ import numpy as np
 from assist.error_models import ErrorModel, Scenarios
 from assist.glosa import GlosaController
 from assist.mpc_problem import MpcProblem, MpcWeights, ProblemData
-from assist.scenario_tree import TreeConfig
+from assist.scenario_tree import MAX_HORIZON_STEPS, TreeConfig
 from assist.smoothing import SmoothOps
 from assist.solvers import SOLVER_NAMES, SolveResult, make_solver
 from assist.target import TargetSpeedConfig, target_speed
@@ -37,6 +37,8 @@ from sim.params import FuelParams, VehicleParams
 from sim.validation import require
 
 MPC_CONTROLLERS = ("ideal", "passive", "smpc", "ce", "frozen", "oracle")
+MAX_CAPACITY = 256
+"""Largest scenario capacity a problem may be built for."""
 
 
 @dataclass(frozen=True)
@@ -94,13 +96,17 @@ class MpcConfig:
     reaction_steps: int = 0
 
     def __post_init__(self):
-        require(self.horizon_steps >= 1, "horizon_steps", "an integer >= 1", self.horizon_steps)
+        require(1 <= self.horizon_steps <= MAX_HORIZON_STEPS, "horizon_steps", f"an integer in 1..{MAX_HORIZON_STEPS}",
+                self.horizon_steps)
         require(self.discount_per_step >= 0, "discount_per_step", "a number >= 0", self.discount_per_step)
         require(all(c in MPC_CONTROLLERS for c in self.discounted), "discounted",
                 "names among " + ", ".join(MPC_CONTROLLERS), list(self.discounted))
         require(self.solver in SOLVER_NAMES, "solver", "one of " + ", ".join(SOLVER_NAMES), self.solver)
         require(len(self.capacities) >= 1 and all(a < b for a, b in zip(self.capacities, self.capacities[1:]))
-                and self.capacities[0] >= 1, "capacities", "increasing integers >= 1", list(self.capacities))
+                and self.capacities[0] >= 1 and self.capacities[-1] <= MAX_CAPACITY, "capacities",
+                f"increasing integers in 1..{MAX_CAPACITY}", list(self.capacities))
+        require(all(w > 0 for w in self.continuation_mps2), "continuation_mps2", "widths > 0 (m/s^2)",
+                list(self.continuation_mps2))
         require(self.restart_below_mps >= 0, "restart_below_mps", "a number >= 0", self.restart_below_mps)
         require(0 <= self.reaction_steps < self.horizon_steps, "reaction_steps",
                 "an integer >= 0 and below horizon_steps", self.reaction_steps)

@@ -33,7 +33,7 @@ from sim.vehicle import step as vehicle_step
 
 @dataclass(frozen=True)
 class MpcWeights:
-    """Weights and shapes of the MPC cost; the paper omits them (DESIGN 3.5 gives these).
+    """Weights and shapes of the MPC cost; the paper omits them (docs/design.md §3.5 gives these).
 
     Attributes
     ----------

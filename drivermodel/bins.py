@@ -12,7 +12,7 @@ class ErrorBins:
     """The error values W and the bins around them, in m/s^2.
 
     Bins are split at the midpoints between values and limited to the first and last
-    value (DESIGN 3.6): for W = [-0.3, -0.15, 0, 0.15, 0.3] the edges are
+    value (docs/design.md §3.6): for W = [-0.3, -0.15, 0, 0.15, 0.3] the edges are
     [-0.3, -0.225, -0.075, 0.075, 0.225, 0.3].
     """
 

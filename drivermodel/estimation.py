@@ -79,7 +79,7 @@ def credible_intervals(counts: np.ndarray, prior: DirichletPrior, level: float =
 
 @dataclass(frozen=True)
 class LearningConfig:
-    """Online estimation of the driver's chain while advising (DESIGN 2, step 5).
+    """Online estimation of the driver's chain while advising (docs/design.md §2, step 5).
 
     Attributes
     ----------

@@ -1,6 +1,6 @@
 """The headless episode loop: n vehicles, each with a controller and a driver.
 
-One control step (DESIGN 2), leader first:
+One control step (docs/design.md §2), leader first:
 
 1. the vehicle observes its state, the upcoming light's SPaT and its predecessor's
    latest V2V message (published earlier in the same step);
@@ -43,7 +43,7 @@ class EpisodeResult:
     events : pandas.DataFrame
         Controller events: ``time_s``, ``vehicle``, ``event``.
     vehicles : tuple of VehicleMetrics
-        Per-vehicle metrics (DESIGN 3.9), leader first.
+        Per-vehicle metrics (docs/design.md §3.9), leader first.
     """
 
     seed: int

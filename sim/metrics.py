@@ -1,4 +1,4 @@
-"""Per-vehicle metrics of an episode (DESIGN 3.9).
+"""Per-vehicle metrics of an episode (docs/design.md §3.9).
 
 Two views of fuel economy are reported. The paper's is fixed-time: mpg over whatever
 distance a vehicle covered in the episode, which depends on where it happens to be at

@@ -46,7 +46,7 @@ class WorldConfig:
     step_s : float
         Control period Delta t, also the integration step of headless episodes.
     route_light : int
-        The light whose stop line ends the fixed route of DESIGN 3.9.
+        The light whose stop line ends the fixed route of docs/design.md §3.9.
     """
 
     duration_s: float = 400.0

@@ -100,7 +100,7 @@ def test_fast_solver_agrees_with_ipopt_on_a_smooth_problem(case):
 
 
 def test_the_standstill_restart_gets_a_standing_vehicle_moving():
-    """From u = 0 at v = 0 the solver finds the "stay stopped" stationary point (DESIGN 3.5)."""
+    """From u = 0 at v = 0 the solver finds the "stay stopped" stationary point (docs/design.md §3.5)."""
     data = problem_data(np.zeros((1, M)), [1.0], speed=0.0, target=15.0, leader=False)
     _, stuck, _ = solve(data)
     assert stuck.controls_mps2[0] < 0.1

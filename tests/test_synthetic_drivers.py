@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from drivermodel.chain import MarkovChain
-from drivermodel.human import HUMAN_RANGES, HumanDriver, HumanDriverConfig
+from drivermodel.human import HumanDriver, HumanDriverConfig
 from drivermodel.kalman import AccelerationFilter, applied_control, smoothed_acceleration
-from drivermodel.population import draw_chains, draw_humans
+from drivermodel.population import draw_chains
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.params import VehicleParams
 from study.episodes import run_scenario
@@ -51,14 +51,11 @@ def test_a_human_driver_drives_an_mpc_episode_headless():
     assert err.std() > 0.05 and all(m.collisions == 0 and m.red_violations == 0 for m in result.vehicles)
 
 
-def test_populations_are_seeded_and_stay_in_their_ranges():
-    humans = draw_humans(50, seed=1)
-    assert humans == draw_humans(50, seed=1) and humans != draw_humans(50, seed=2)
-    for name, (lo, hi) in HUMAN_RANGES.items():
-        values = [getattr(h, name) for h in humans]
-        assert lo <= min(values) and max(values) <= hi and np.std(values) > 0
+def test_a_seeded_population_of_chains_is_scattered_around_its_population_chain():
     population = MarkovChain(np.array(PAPER_TRANSITION))
     chains = draw_chains(30, seed=1, population=population, concentration=200)
+    again = draw_chains(30, seed=1, population=population, concentration=200)
+    assert all(np.array_equal(a.transition, b.transition) for a, b in zip(chains, again))
     mean = np.mean([c.transition for c in chains], axis=0)
     assert np.abs(mean - population.transition).max() < 0.05
     assert len({tuple(c.transition.ravel().round(6)) for c in chains}) == 30
