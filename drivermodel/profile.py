@@ -10,7 +10,11 @@ Schema ``driverloop.profile/1``::
 
 Loading validates every field and raises :class:`ProfileError` naming the field;
 profiles are JSON only, never pickle or eval. Extra fields (``description``,
-``illustrative``, ``diagnostics``) are kept as they are.
+``illustrative``, ``diagnostics``) are kept as they are. A profile file larger than
+:data:`MAX_PROFILE_BYTES` (16 MiB; a fitted profile takes a few kB) is refused
+before it is parsed, and one whose lists and objects nest more than
+:data:`MAX_PROFILE_DEPTH` deep before it is validated, with a :class:`ProfileError`
+like any other bad profile.
 """
 
 import json
@@ -31,6 +35,12 @@ from sim.validation import InvalidField
 
 SCHEMA = "driverloop.profile/1"
 SHIPPED_PROFILES = ("paper-scenario-1", "paper-scenario-2", "heavy-footed", "over-correcting", "persistent")
+MAX_PROFILE_BYTES = 16 * 1024 * 1024
+"""The largest profile file read: a 5-bin profile with diagnostics takes about 5 kB."""
+MAX_PROFILE_DEPTH = 32
+"""The deepest nesting of lists and objects read (a profile needs 4: diagnostics in an object)."""
+MAX_DRIVER_ID_CHARS = 200
+"""A driver id is a label of at most this many printable characters on one line; it names no file."""
 REQUIRED = ("schema", "driver_id", "bins", "Q", "counts", "prior", "n_samples", "intervals", "sources", "created",
             "software_version")
 
@@ -117,15 +127,25 @@ def load_profile(name_or_path: str | os.PathLike) -> DriverProfile:
     """Read and validate a profile; raises :class:`ProfileError` with a one-line message."""
     path = profile_path(name_or_path)
     try:
-        text = path.read_text(encoding="utf-8")
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_PROFILE_BYTES + 1)
     except FileNotFoundError:
         raise ProfileError(f"{path}: no such profile file") from None
-    except (IsADirectoryError, UnicodeDecodeError, PermissionError) as exc:
-        raise ProfileError(f"{path}: cannot read the profile ({type(exc).__name__})") from None
+    except OSError as exc:
+        raise ProfileError(f"{path}: cannot read the profile ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > MAX_PROFILE_BYTES:
+        raise ProfileError(f"{path}: larger than {MAX_PROFILE_BYTES // (1024 * 1024)} MiB, too large for a profile")
     try:
-        doc = json.loads(text)
+        doc = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ProfileError(f"{path}: not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise ProfileError(f"{path}: not JSON ({exc})") from None
+    except RecursionError:
+        doc = None
+    if doc is None or _depth(doc) > MAX_PROFILE_DEPTH:
+        raise ProfileError(f"{path}: lists or objects nested more than {MAX_PROFILE_DEPTH} deep, "
+                           "too deep for a profile")
     try:
         return parse_profile(doc)
     except InvalidField as exc:
@@ -142,8 +162,10 @@ def parse_profile(doc) -> DriverProfile:
             raise InvalidField(name, "a field present (it is missing)")
     if doc["schema"] != SCHEMA:
         raise InvalidField("schema", f"'{SCHEMA}'", doc["schema"])
-    if not isinstance(doc["driver_id"], str) or not doc["driver_id"]:
-        raise InvalidField("driver_id", "a non-empty string", doc["driver_id"])
+    driver_id = doc["driver_id"]
+    if (not isinstance(driver_id, str) or not driver_id.strip() or len(driver_id) > MAX_DRIVER_ID_CHARS
+            or not driver_id.isprintable()):
+        raise InvalidField("driver_id", f"1 to {MAX_DRIVER_ID_CHARS} printable characters on one line", driver_id)
     bins_doc = doc["bins"]
     if not isinstance(bins_doc, dict) or "values_mps2" not in bins_doc or "edges_mps2" not in bins_doc:
         raise InvalidField("bins", "an object with values_mps2 and edges_mps2")
@@ -216,6 +238,20 @@ def _numbers(value, name: str, ndim: int) -> np.ndarray:
     if ndim == 2 and len({len(r) for r in value}) > 1:
         raise InvalidField(name, expected)
     return np.array(value, dtype=float).reshape((len(value), -1) if ndim == 2 else (-1,))
+
+
+def _depth(doc) -> int:
+    """How deeply lists and objects nest in a parsed JSON document (without recursion)."""
+    deepest, stack = 0, [(doc, 1)]
+    while stack:
+        value, depth = stack.pop()
+        children = value.values() if isinstance(value, dict) else value if isinstance(value, list) else None
+        if children is None:
+            continue
+        deepest = max(deepest, depth)
+        if depth <= MAX_PROFILE_DEPTH:
+            stack.extend((child, depth + 1) for child in children)
+    return deepest
 
 
 def _short(value) -> str:

@@ -1,7 +1,6 @@
 """``driverloop fit``: recorded sessions or error logs to a driver profile."""
 
 import sys
-from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -9,17 +8,19 @@ from tqdm import tqdm
 from drivermodel.bins import ErrorBins
 from drivermodel.estimation import DirichletPrior
 from drivermodel.fitting import fit_profile
-from drivermodel.profile import ProfileError, load_profile, save_profile
+from drivermodel.profile import MAX_DRIVER_ID_CHARS, ProfileError, load_profile, save_profile
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.validation import InvalidField
 from study.error_logs import input_files, read_runs
 from study.errors import InputError
+from study.outputs import output_file
 from study.subcommand import add_subcommand
 
 EXAMPLES = """examples:
   driverloop fit results/lab/sub-07 --bins -0.3,-0.15,0,0.15,0.3 -o profiles/sub-07.json
   driverloop fit errors.tsv --bins auto:5 --prior uniform --prior-strength 5 -o driver.json
   driverloop fit a.parquet b.csv --bins -0.5,-0.2,0,0.2,0.5 --prior profiles/population.json -o driver.json
+  driverloop fit results/lab/sub-07 --bins auto:5 --driver-id "sub-07 (lab)" -o profiles/sub-07.json --overwrite
 """
 
 
@@ -34,8 +35,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--prior", default="paper", help="paper (the paper's Q), uniform, or a profile file (default paper)")
     p.add_argument("--prior-strength", type=float, default=10.0,
                    help="pseudo-observations per row of the prior (default 10)")
-    p.add_argument("--driver-id", help="driver id in the profile (default: the output file's name)")
-    p.add_argument("-o", "--output", type=Path, required=True, help="profile JSON to write")
+    p.add_argument("--driver-id", help="driver id recorded in the profile, any text on one line (default: the "
+                                        "output file's name without .json); it names no file")
+    p.add_argument("-o", "--output", required=True, help="profile JSON to write (a new file)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing -o file")
 
 
 def parse_bins(text: str, errors: np.ndarray | None) -> ErrorBins:
@@ -72,7 +75,17 @@ def make_prior(text: str, strength: float, n: int) -> DirichletPrior:
     return DirichletPrior.from_matrix(profile.chain.transition, strength, f"profile:{profile.driver_id}")
 
 
+def check_driver_id(text: str) -> str:
+    """``--driver-id``: a label on one line (it is a field of the profile, and names no file)."""
+    if not text.strip() or len(text) > MAX_DRIVER_ID_CHARS or not text.isprintable():
+        raise InputError(f"--driver-id {text!r}: expected 1 to {MAX_DRIVER_ID_CHARS} printable characters "
+                         "on one line")
+    return text
+
+
 def run(args) -> int:
+    output = output_file(args.output, "-o", (".json",), args.overwrite)
+    driver_id = check_driver_id(args.driver_id if args.driver_id is not None else output.stem)
     files = input_files(args.inputs)
     runs = []
     for path in tqdm(files, desc="reading", unit="file", file=sys.stderr, disable=None):
@@ -91,14 +104,14 @@ def run(args) -> int:
     if sum(len(s) for s in sequences) < 2:
         raise InputError("the inputs hold fewer than two error samples: nothing to fit")
     prior = make_prior(args.prior, args.prior_strength, bins.size)
-    profile = fit_profile(sequences, bins, prior, args.driver_id or args.output.stem,
-                          sources=[str(f) for f in files], out_of_range=out_of_range)
-    save_profile(profile, args.output)
+    profile = fit_profile(sequences, bins, prior, driver_id, sources=[str(f) for f in files],
+                          out_of_range=out_of_range)
+    save_profile(profile, output)
     d = profile.extra["diagnostics"]
     print(f"fitted {profile.driver_id}: {profile.n_samples} samples, {d['transitions']} transitions in "
           f"{d['runs']} runs, {out_of_range} errors beyond the bins (put in the end bins)")
     print(f"first order vs iid: G2 = {d['markov_vs_iid']['g2']:.1f}, df {d['markov_vs_iid']['df']}, "
           f"p = {d['markov_vs_iid']['p_value']:.3g}; homogeneity of halves: p = "
           f"{d['homogeneity_halves']['p_value']:.3g}")
-    print(f"wrote {args.output}")
+    print(f"wrote {output}")
     return 0

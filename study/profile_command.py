@@ -1,12 +1,12 @@
 """``driverloop profile show|compare``: read, draw and compare driver profiles."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 
 from drivermodel.profile import DriverProfile, ProfileError, load_profile
 from study.errors import InputError
+from study.outputs import output_file
 from study.subcommand import add_subcommand
 from study.figures import plot_transition_heatmap
 
@@ -15,6 +15,17 @@ EXAMPLES = """examples:
   driverloop profile show profiles/sub-07.json --plot sub-07.png
   driverloop profile compare paper-scenario-1 profiles/sub-07.json
 """
+SHOW_EXAMPLES = """examples:
+  driverloop profile show paper-scenario-1
+  driverloop profile show profiles/sub-07.json --plot sub-07.png
+  driverloop profile show over-correcting --plot figures/over-correcting.svg
+  driverloop profile show profiles/sub-07.json --json > sub-07-validated.json
+"""
+COMPARE_EXAMPLES = """examples:
+  driverloop profile compare paper-scenario-1 profiles/sub-07.json
+  driverloop profile compare profiles/sub-07.json profiles/sub-08.json --json
+"""
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def add_parser(subparsers) -> None:
@@ -23,16 +34,23 @@ def add_parser(subparsers) -> None:
         description="Show a driver profile (Q with counts and intervals) or compare two.",
         examples=EXAMPLES, run=None)
     sub = p.add_subparsers(dest="action", required=True, metavar="ACTION")
-    show = sub.add_parser("show", help="print Q with counts and intervals; --plot draws a heatmap")
+    show = add_subcommand(
+        sub, "show", help="print Q with counts and intervals; --plot draws a heatmap",
+        description="Print a profile's Q with each entry's credible interval and count, its stationary "
+                    "distribution and conditional means; --plot also draws Q as a heatmap.",
+        examples=SHOW_EXAMPLES, run=run_show)
     show.add_argument("profile", help="profile name or JSON file")
-    show.add_argument("--plot", type=Path, help="PNG to draw the heatmap into")
+    show.add_argument("--plot",
+                      help="figure to draw the heatmap into: .png, .pdf or .svg (an existing figure is replaced)")
     show.add_argument("--json", action="store_true", help="print the validated profile as JSON")
-    show.set_defaults(run=run_show)
-    compare = sub.add_parser("compare", help="row-wise total variation and KL, and rows that differ")
-    compare.add_argument("first", help="profile A")
-    compare.add_argument("second", help="profile B")
-    compare.add_argument("--json", action="store_true")
-    compare.set_defaults(run=run_compare)
+    compare = add_subcommand(
+        sub, "compare", help="row-wise total variation and KL, and rows that differ",
+        description="Compare two profiles with the same bins row by row: total variation, KL(first || second), "
+                    "and the cells whose credible intervals do not overlap.",
+        examples=COMPARE_EXAMPLES, run=run_compare)
+    compare.add_argument("first", help="profile A (name or JSON file)")
+    compare.add_argument("second", help="profile B (name or JSON file)")
+    compare.add_argument("--json", action="store_true", help="print the comparison as JSON")
 
 
 def read(name: str) -> DriverProfile:
@@ -43,15 +61,17 @@ def read(name: str) -> DriverProfile:
 
 
 def run_show(args) -> int:
+    # a figure is redrawn from the profile in a moment, so an existing one is replaced rather than kept
+    plot = output_file(args.plot, "--plot", PLOT_SUFFIXES, overwrite=True) if args.plot is not None else None
     profile = read(args.profile)
     if args.json:
         print(json.dumps(profile.to_json(), indent=2))
     else:
         print(describe(profile))
-    if args.plot:
-        plot_transition_heatmap(profile.chain.transition, profile.bins.values_mps2, args.plot,
+    if plot is not None:
+        plot_transition_heatmap(profile.chain.transition, profile.bins.values_mps2, plot,
                                 f"{profile.driver_id}: Q", profile.counts)
-        print(f"wrote {args.plot}")
+        print(f"wrote {plot}")
     return 0
 
 

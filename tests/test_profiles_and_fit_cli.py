@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from drivermodel.chain import MarkovChain
-from drivermodel.profile import SHIPPED_PROFILES, load_profile, save_profile
+from drivermodel.profile import MAX_PROFILE_BYTES, SHIPPED_PROFILES, ProfileError, load_profile, save_profile
 from study.cli import main
 
 OVERSHOOT = MarkovChain(np.array([[0.02, 0.05, 0.18, 0.40, 0.35], [0.03, 0.07, 0.30, 0.40, 0.20],
@@ -162,3 +162,114 @@ def test_fit_names_a_file_without_an_error_column(tmp_path, capsys):
     pd.DataFrame({"speed": [1, 2]}).to_csv(tmp_path / "x.csv", index=False)
     assert main(["fit", str(tmp_path / "x.csv"), "--bins", "-0.1,0,0.1", "-o", str(tmp_path / "o.json")]) == 2
     assert "error_mps2" in capsys.readouterr().err
+
+
+def profile_document() -> dict:
+    return json.loads(json.dumps(load_profile("paper-scenario-1").to_json()))
+
+
+def one_line_error(capsys) -> str:
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err and "internal error" not in err, err
+    return err
+
+
+HOSTILE_PROFILES = {
+    "16 MiB and more": (lambda path: path.write_bytes(b" " * MAX_PROFILE_BYTES + b"{}"), "16 MiB"),
+    "nested deeper than Python's JSON reader goes": (lambda path: path.write_text("[" * 100_000), "nested"),
+    "nested deeply in a field the schema leaves free": (
+        lambda path: path.write_text(json.dumps({**profile_document(), "description": [[[[]]]]})
+                                     .replace("[[[[]]]]", "[" * 900 + "]" * 900)), "nested"),
+    "a driver id of two lines": (lambda path: path.write_text(json.dumps({**profile_document(),
+                                                                          "driver_id": "a\nb"})), "'driver_id'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE_PROFILES))
+def test_load_profile_refuses_huge_or_deeply_nested_files_with_a_profile_error_naming_the_file(case, tmp_path):
+    write, named = HOSTILE_PROFILES[case]
+    path = tmp_path / "hostile.json"
+    write(path)
+    with pytest.raises(ProfileError, match=named) as caught:
+        load_profile(path)
+    assert str(path) in str(caught.value) and "\n" not in str(caught.value)
+
+
+@pytest.mark.parametrize("case", ["16 MiB and more", "nested deeper than Python's JSON reader goes"])
+@pytest.mark.parametrize("command", ["profile show", "fit --prior"])
+def test_commands_that_read_profiles_exit_2_on_huge_or_deeply_nested_files(case, command, tmp_path, capsys):
+    path = tmp_path / "hostile.json"
+    HOSTILE_PROFILES[case][0](path)
+    if command == "profile show":
+        argv = ["profile", "show", str(path)]
+    else:
+        error_log(tmp_path / "e.tsv", runs=1, steps=50)
+        argv = ["fit", str(tmp_path / "e.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "--prior", str(path),
+                "-o", str(tmp_path / "o.json")]
+    assert main(argv) == 2
+    assert str(path) in one_line_error(capsys)
+    assert not (tmp_path / "o.json").exists()
+
+
+def test_fit_refuses_to_overwrite_its_output_unless_told_to(tmp_path, capsys):
+    error_log(tmp_path / "e.tsv", runs=1, steps=200)
+    target = tmp_path / "driver.json"
+    target.write_text("an earlier profile")
+    argv = ["fit", str(tmp_path / "e.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o", str(target)]
+    assert main(argv) == 2
+    assert "--overwrite" in one_line_error(capsys) and target.read_text() == "an earlier profile"
+    assert main([*argv, "--overwrite"]) == 0
+    assert load_profile(target).driver_id == "driver"
+
+
+@pytest.mark.parametrize("output, named", [("folder", "is a folder"), ("profile.txt", ".json"),
+                                           ("/proc/profile.json", "cannot write"), ("", "empty path")])
+def test_fit_checks_its_output_place_before_reading_any_input(output, named, tmp_path, capsys):
+    (tmp_path / "folder").mkdir()
+    target = output if output.startswith("/") or not output else str(tmp_path / output)
+    assert main(["fit", str(tmp_path / "missing.tsv"), "--bins", "auto:5", "-o", target]) == 2
+    assert named in one_line_error(capsys)  # the output is refused first, not the missing input
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder"] and not any((tmp_path / "folder").iterdir())
+
+
+@pytest.mark.parametrize("driver_id", ["", "two\nlines", "x" * 201])
+def test_a_driver_id_is_one_line_of_printable_text(driver_id, tmp_path, capsys):
+    error_log(tmp_path / "e.tsv", runs=1, steps=50)
+    assert main(["fit", str(tmp_path / "e.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "--driver-id", driver_id,
+                 "-o", str(tmp_path / "o.json")]) == 2
+    assert "--driver-id" in one_line_error(capsys) and not (tmp_path / "o.json").exists()
+
+
+def test_a_driver_id_is_a_field_and_names_no_file(tmp_path):
+    error_log(tmp_path / "e.tsv", runs=1, steps=50)
+    assert main(["fit", str(tmp_path / "e.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3", "--driver-id", "../../x y",
+                 "-o", str(tmp_path / "o.json")]) == 0
+    assert load_profile(tmp_path / "o.json").driver_id == "../../x y"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["e.tsv", "o.json"]
+
+
+@pytest.mark.parametrize("plot, named", [("q.txt", ".png"), ("figures", "is a folder"), ("q", ".png")])
+def test_profile_show_refuses_a_plot_it_cannot_draw_before_printing_anything(plot, named, tmp_path, capsys):
+    (tmp_path / "figures").mkdir()
+    assert main(["profile", "show", "paper-scenario-1", "--plot", str(tmp_path / plot)]) == 2
+    assert named in one_line_error(capsys)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["figures"]
+
+
+@pytest.mark.parametrize("suffix, magic", [(".svg", b"<?xml"), (".pdf", b"%PDF")])
+def test_profile_show_draws_svg_and_pdf_and_replaces_an_earlier_figure(suffix, magic, tmp_path, capsys):
+    figure = tmp_path / f"q{suffix}"
+    figure.write_text("an earlier figure")
+    assert main(["profile", "show", "over-correcting", "--plot", str(figure)]) == 0
+    assert figure.read_bytes().startswith(magic) and f"wrote {figure}" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("action", ["show", "compare"])
+def test_profile_show_and_compare_give_examples_under_help(action, capsys):
+    with pytest.raises(SystemExit) as exited:
+        main(["profile", action, "--help"])
+    assert exited.value.code == 0
+    out = capsys.readouterr().out
+    examples = out[out.index("examples:"):].splitlines()[1:]
+    assert examples and all(line.strip().startswith(f"driverloop profile {action} ") for line in examples if line)

@@ -10,17 +10,28 @@
 
 Rows are flushed as they are written and fsynced at least every second, so a crash
 loses at most the last second; files are created exclusively, so nothing is ever
-overwritten: a new run takes the next run number. A run whose sidecar still says
-``running`` was interrupted; :func:`recover` closes it as ``aborted``.
+overwritten: a new run takes the next run number.
+
+A run is *live* while its recorder holds an exclusive advisory lock (``flock``) on the
+run's ``_beh.tsv``, from before its sidecar first says ``running`` until after it says
+``complete`` or ``aborted``. The operating system drops the lock when the process ends,
+however it ends (even on SIGKILL), so a run whose sidecar says ``running`` but whose
+lock is free was interrupted: :func:`recover` closes it as ``aborted``, and leaves a
+live run alone. The sidecar names the recording process (``recorder_pid``,
+``recorder_host``) so that a skipped run can be traced to it.
 """
 
+import fcntl
 import json
 import os
 import re
+import socket
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from sim.files import write_json_atomically
+from study.errors import InputError
 
 BEH_COLUMNS = (
     "onset_s", "block", "condition", "step", "position_m", "speed_mps", "advised_control_mps2",
@@ -32,6 +43,7 @@ FRAME_COLUMNS = ("onset_s", "frame", "throttle", "brake", "applied_control_mps2"
 EVENT_COLUMNS = ("onset", "duration", "trial_type", "detail")
 SYNC_EVERY_S = 0.5
 RUN_PATTERN = re.compile(r"_run-(\d+)_beh\.json$")
+RUN_FILE_PATTERN = re.compile(r"_(beh|frames|events)\.(tsv|json)$")
 
 
 def session_folder(root: Path, participant: str, session: int) -> Path:
@@ -73,8 +85,11 @@ class RunRecorder:
             handle = open(f"{self.prefix}_{kind}.tsv", "x", encoding="utf-8")  # exclusive: never overwrite
             handle.write("\t".join(columns) + "\n")
             self._files[kind] = (handle, columns)
+        # held until close(), and by the OS only as long as this process lives: recover() reads it as "live"
+        fcntl.flock(self._files["beh"][0].fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         self.sidecar = {"participant": participant, "session": session, "run": run, "status": "running",
-                        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), **sidecar}
+                        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "recorder_pid": os.getpid(),
+                        "recorder_host": socket.gethostname(), **sidecar}
         write_sidecar(self.sidecar_path, self.sidecar)
         self._last_sync = time.monotonic()
         self.rows = 0
@@ -108,11 +123,18 @@ class RunRecorder:
         write_sidecar(self.sidecar_path, self.sidecar)
 
     def close(self, status: str = "complete", **fields) -> None:
-        """Finish the run: sync everything and mark the sidecar ``complete`` (or ``aborted``)."""
+        """Finish the run: sync everything and mark the sidecar ``complete`` (or ``aborted``).
+
+        The sidecar is written before the files (and with them the run's lock) are
+        released, so that no :func:`recover` ever sees a finished run as interrupted.
+        """
         self.sync()
-        for handle, _ in self._files.values():
-            handle.close()
-        self.update_sidecar(status=status, ended=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=self.rows, **fields)
+        try:
+            self.update_sidecar(status=status, ended=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=self.rows,
+                                **fields)
+        finally:
+            for handle, _ in self._files.values():
+                handle.close()
 
 
 def _cell(value) -> str:
@@ -125,33 +147,109 @@ def _cell(value) -> str:
     return str(value).replace("\t", " ").replace("\n", " ")
 
 
-def recover(path: Path) -> list[Path]:
+@dataclass(frozen=True)
+class LiveRun:
+    """A run that :func:`recover` left alone because its recorder still holds its lock."""
+
+    sidecar: Path
+    recorder_pid: int | None
+    recorder_host: str | None
+
+    def recorded_by(self) -> str:
+        """``pid N``, with ``on HOST`` when another machine records it (``another process`` if unknown)."""
+        by = "another process" if self.recorder_pid is None else f"pid {self.recorder_pid}"
+        if self.recorder_host and self.recorder_host != socket.gethostname():
+            by += f" on {self.recorder_host}"
+        return by
+
+
+@dataclass(frozen=True)
+class Recovery:
+    """What :func:`recover` did: the sidecars it closed as ``aborted``, and the live runs it skipped."""
+
+    recovered: tuple[Path, ...]
+    live: tuple[LiveRun, ...]
+
+
+def recover(path: Path) -> Recovery:
     """Close every interrupted run under ``path`` (a run's file, a session folder or above).
 
     A trailing partial line of each TSV is dropped, an ``aborted`` event is added, and
     the sidecar is marked ``aborted`` with the number of rows kept. Runs already closed
-    are left alone. Returns the sidecars it changed.
+    are left alone, and so are live runs, whose recorder still holds the run's lock:
+    they are listed in :attr:`Recovery.live`, untouched.
+
+    Parameters
+    ----------
+    path : Path
+        A run's file, a session folder or any folder above it.
+
+    Returns
+    -------
+    Recovery
+        The sidecars changed, and the live runs skipped.
+
+    Raises
+    ------
+    InputError
+        ``path`` is a file but not a run's, or a sidecar is missing or unreadable
+        (all sidecars are read before any run is changed).
     """
     path = Path(path)
     if path.is_file():
-        sidecars = [Path(re.sub(r"_(beh|frames|events)\.(tsv|json)$", "_beh.json", str(path)))]
+        if not RUN_FILE_PATTERN.search(path.name):
+            raise InputError(f"{path}: not a run's file (expected ..._run-N_beh.tsv, _frames.tsv, _events.tsv "
+                             "or _beh.json), nor a folder")
+        sidecars = [Path(RUN_FILE_PATTERN.sub("_beh.json", str(path)))]
     else:
         sidecars = sorted(path.rglob("*_beh.json"))
-    changed = []
-    for sidecar_path in sidecars:
-        sidecar = json.loads(sidecar_path.read_text())
-        if sidecar.get("status") != "running":
-            continue
+    running = [p for p in sidecars if _read_sidecar(p).get("status") == "running"]  # all read before any change
+    recovered, live = [], []
+    for sidecar_path in running:
         prefix = str(sidecar_path)[: -len("_beh.json")]
-        kept = {kind: _drop_partial_line(Path(f"{prefix}_{kind}.tsv")) for kind in ("beh", "frames", "events")}
-        last_onset = _last_onset(Path(f"{prefix}_beh.tsv"))
-        with open(f"{prefix}_events.tsv", "a", encoding="utf-8") as handle:
-            handle.write("\t".join((_cell(last_onset), "0", "aborted", "run recovered after a crash")) + "\n")
-        sidecar.update(status="aborted", recovered=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=kept["beh"],
-                       last_onset_s=last_onset)
-        write_sidecar(sidecar_path, sidecar)
-        changed.append(sidecar_path)
-    return changed
+        beh_path = Path(f"{prefix}_beh.tsv")
+        lock = open(beh_path, "rb") if beh_path.exists() else None
+        try:
+            if lock is not None:
+                try:
+                    fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    sidecar = _read_sidecar(sidecar_path)
+                    live.append(LiveRun(sidecar_path, sidecar.get("recorder_pid"),
+                                               sidecar.get("recorder_host")))
+                    continue
+            sidecar = _read_sidecar(sidecar_path)  # again, under the lock: it may have closed meanwhile
+            if sidecar.get("status") != "running":
+                continue
+            _close_interrupted(prefix, sidecar_path, sidecar)
+            recovered.append(sidecar_path)
+        finally:
+            if lock is not None:
+                lock.close()
+    return Recovery(tuple(recovered), tuple(live))
+
+
+def _read_sidecar(path: Path) -> dict:
+    """A run's sidecar; :class:`InputError` naming it if it is missing or not a JSON object."""
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: the run's sidecar is missing") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(f"{path}: not a readable sidecar ({type(exc).__name__}); nothing was changed") from None
+    if not isinstance(document, dict):
+        raise InputError(f"{path}: not a sidecar (expected a JSON object); nothing was changed")
+    return document
+
+
+def _close_interrupted(prefix: str, sidecar_path: Path, sidecar: dict) -> None:
+    kept = {kind: _drop_partial_line(Path(f"{prefix}_{kind}.tsv")) for kind in ("beh", "frames", "events")}
+    last_onset = _last_onset(Path(f"{prefix}_beh.tsv"))
+    with open(f"{prefix}_events.tsv", "a", encoding="utf-8") as handle:
+        handle.write("\t".join((_cell(last_onset), "0", "aborted", "run recovered after a crash")) + "\n")
+    sidecar.update(status="aborted", recovered=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=kept["beh"],
+                   last_onset_s=last_onset)
+    write_sidecar(sidecar_path, sidecar)
 
 
 def _drop_partial_line(path: Path) -> int:

@@ -1,0 +1,75 @@
+"""`driverloop recover` leaves a run that is still being recorded alone, and closes it once its recorder is dead."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from study.cli import main
+from study.lab.recorder import RunRecorder, recover
+
+
+def test_recover_skips_a_run_whose_recorder_in_this_process_is_still_open(tmp_path):
+    folder = tmp_path / "sub-P3" / "ses-1"
+    recorder = RunRecorder(folder, "P3", 1, 1, {"block": "b"})
+    recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
+    result = recover(folder)
+    assert result.recovered == () and [run.recorder_pid for run in result.live] == [os.getpid()]
+    recorder.close()
+    sidecar = json.loads((folder / "sub-P3_ses-1_task-ecodrive_run-1_beh.json").read_text())
+    assert sidecar["status"] == "complete" and sidecar["beh_rows"] == 1
+    assert recover(folder).live == ()
+
+
+def test_recover_skips_a_live_headless_session_and_recovers_it_after_a_sigkill(tmp_path, capsys):
+    cmd = [str(Path(sys.executable).with_name("driverloop")), "session", "--participant", "P1", "--headless",
+           "--synthetic", "human", "--realtime", "--duration", "30", "--out", str(tmp_path)]
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
+    process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    folder = tmp_path / "sub-P1" / "ses-1"
+    sidecar = folder / "sub-P1_ses-1_task-ecodrive_run-1_beh.json"
+    beh, events = (folder / f"sub-P1_ses-1_task-ecodrive_run-1_{kind}.tsv" for kind in ("beh", "events"))
+    try:
+        deadline = time.monotonic() + 60
+        while not (sidecar.exists() and beh.exists() and beh.read_text().count("\n") >= 3):
+            assert process.poll() is None and time.monotonic() < deadline, "the session never started recording"
+            time.sleep(0.05)
+        assert json.loads(sidecar.read_text())["status"] == "running"
+        size_before = beh.stat().st_size
+
+        assert main(["recover", str(tmp_path)]) == 0
+        out = capsys.readouterr().out
+        assert f"skipped live run {sidecar} (still being recorded by pid {process.pid})" in out
+        assert "recovered" not in out
+        document = json.loads(sidecar.read_text())
+        assert document["status"] == "running" and "recovered" not in document
+        assert beh.stat().st_size >= size_before  # never truncated
+        assert "aborted" not in events.read_text()
+        assert process.poll() is None  # the session went on recording
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=30)
+
+    assert main(["recover", str(tmp_path)]) == 0
+    assert f"recovered {sidecar} (aborted)" in capsys.readouterr().out
+    assert json.loads(sidecar.read_text())["status"] == "aborted"
+    assert events.read_text().splitlines()[-1].split("\t")[2] == "aborted"
+
+
+def test_recover_names_a_file_that_is_not_a_run_and_an_unreadable_sidecar_and_changes_nothing(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("not a run")
+    assert main(["recover", str(tmp_path / "notes.txt")]) == 2
+    assert "notes.txt: not a run's file" in capsys.readouterr().err
+    folder = tmp_path / "sub-P4" / "ses-1"
+    recorder = RunRecorder(folder, "P4", 1, 1, {"block": "b"})
+    recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
+    del recorder  # its process died: the run is interrupted, its lock free
+    broken = folder / "sub-P4_ses-1_task-ecodrive_run-2_beh.json"
+    broken.write_text("{")
+    assert main(["recover", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(broken) in err and "internal error" not in err
+    assert json.loads((folder / "sub-P4_ses-1_task-ecodrive_run-1_beh.json").read_text())["status"] == "running"
