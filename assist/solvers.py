@@ -6,8 +6,9 @@
   search long enough to cross the smoothed zeta kink (CasADi's default of 3 backtracks
   makes it cycle there). Its derivatives are built per scenario and summed
   (:meth:`MpcProblem.derivatives`), 2-3 times cheaper than CasADi's own of the summed
-  cost. Large scenario capacities use the mapped NLP and derivatives, compiled to C with
-  CasADi's JIT when a C compiler is available. Optionally it continues in the zeta
+  cost. Large scenario capacities use the mapped NLP and derivatives, compiled to C
+  (when a C compiler is available) into a private per-user cache folder that processes
+  share (:func:`compiled_library`). Optionally it continues in the zeta
   smoothing width: the kink makes the problem multi-modal (each control either coasts
   at the kink or drives), and a smooth problem solved first leads to a better basin
   than the warm start's.
@@ -15,16 +16,19 @@
 Both report the solver status, iterations and wall time.
 """
 
+import hashlib
 import os
 import shutil
+import stat
+import subprocess
 import tempfile
 import time
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import platformdirs
 
 from assist.buffered import BufferedFunction
 from assist.mpc_problem import MpcProblem
@@ -32,6 +36,9 @@ from assist.mpc_problem import MpcProblem
 SOLVER_NAMES = ("sqp", "ipopt")
 COMPILE_FROM_CAPACITY = 8
 """Capacities from this size up are compiled (when a C compiler is found)."""
+WARM_START_OPTIONS = {"ipopt.mu_init": 1e-4, "ipopt.warm_start_bound_push": 1e-8,
+                      "ipopt.warm_start_mult_bound_push": 1e-8}
+"""IPOPT's warm-start settings for a start that is a primal point only (the rescue's)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +54,10 @@ class SolveResult:
     solve_ms: float
     speeds_mps: np.ndarray | None = None
     """Every scenario's planned speeds after each step, shape (capacity, M), from the optimiser's model."""
+    bound_multipliers: np.ndarray | None = None
+    """The multipliers of the control bounds at the answer (CasADi's ``lam_x``), shape (M,)."""
+    limit_multipliers: np.ndarray | None = None
+    """The multipliers of the speed limits at the answer (CasADi's ``lam_g``), shape (capacity, M)."""
 
 
 class IpoptSolver:
@@ -58,32 +69,51 @@ class IpoptSolver:
     tol : float
         IPOPT's convergence tolerance.
     warm_start : bool
-        Use IPOPT's warm-start settings (a small initial barrier parameter) instead of
-        only taking the start as a guess.
+        Use IPOPT's warm-start settings (:data:`WARM_START_OPTIONS`: a small initial
+        barrier parameter, starts pushed little from the bounds) instead of only taking
+        the start as a guess.
+    warm_start_options : dict, optional
+        IPOPT options that replace :data:`WARM_START_OPTIONS` when ``warm_start`` is set.
+    max_iter : int
+        IPOPT's iteration limit.
     """
 
     name = "ipopt"
 
-    def __init__(self, problem: MpcProblem, tol: float = 1e-8, warm_start: bool = False, max_iter: int = 300):
+    def __init__(self, problem: MpcProblem, tol: float = 1e-8, warm_start: bool = False, max_iter: int = 300,
+                 warm_start_options: dict | None = None):
         self.problem = problem
         options = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0, "ipopt.tol": tol,
                    "ipopt.max_iter": max_iter, "error_on_fail": False}
         if warm_start:
-            options.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4,
-                            "ipopt.warm_start_bound_push": 1e-8, "ipopt.warm_start_mult_bound_push": 1e-8})
+            options.update({"ipopt.warm_start_init_point": "yes",
+                            **(WARM_START_OPTIONS if warm_start_options is None else warm_start_options)})
         self._solver = ca.nlpsol("mpc_ipopt", "ipopt", problem.nlp(), options)
 
     def solve(self, params: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray,
-              speed_limits: np.ndarray | None = None) -> SolveResult:
+              speed_limits: np.ndarray | None = None, bound_multipliers: np.ndarray | None = None,
+              limit_multipliers: np.ndarray | None = None) -> SolveResult:
+        """Solve from ``start`` and, if given, the multipliers of a previous answer.
+
+        ``bound_multipliers`` (M,) and ``limit_multipliers`` (capacity, M) are CasADi's
+        ``lam_x0`` and ``lam_g0``; IPOPT uses them only with its warm-start settings.
+        """
         t0 = time.perf_counter()
+        duals = {}
+        if bound_multipliers is not None:
+            duals["lam_x0"] = np.asarray(bound_multipliers, dtype=float)
+        if limit_multipliers is not None:
+            duals["lam_g0"] = np.asarray(limit_multipliers, dtype=float).ravel()
         out = self._solver(x0=np.clip(start, lower, upper), p=params, lbx=lower, ubx=upper,
-                           lbg=-np.inf, ubg=self.problem.speed_limits() if speed_limits is None else speed_limits)
+                           lbg=-np.inf, ubg=self.problem.speed_limits() if speed_limits is None else speed_limits,
+                           **duals)
         stats = self._solver.stats()
         status = stats.get("return_status", "unknown")
         ok = bool(stats.get("success")) or status == "Solved_To_Acceptable_Level"
+        shape = (self.problem.capacity, self.problem.horizon)
         return SolveResult(np.asarray(out["x"]).ravel(), float(out["f"]), ok, int(stats.get("iter_count", 0)),
-                           status, (time.perf_counter() - t0) * 1e3,
-                           np.asarray(out["g"]).reshape(self.problem.capacity, self.problem.horizon))
+                           status, (time.perf_counter() - t0) * 1e3, np.asarray(out["g"]).reshape(shape),
+                           np.asarray(out["lam_x"]).ravel(), np.asarray(out["lam_g"]).reshape(shape))
 
 
 class SqpSolver:
@@ -119,10 +149,8 @@ class SqpSolver:
         self.compiled = False
         if compile:
             try:
-                with in_jit_folder():
-                    derivatives = problem.derivatives(mapped=True, options=jit_options())
-                    self._solver = ca.nlpsol("mpc_sqp", "sqpmethod", problem.nlp(mapped=True),
-                                             {**options, **derivatives, **jit_options()})
+                derivatives, compiled_nlp = compiled_problem(problem)
+                self._solver = ca.nlpsol("mpc_sqp", "sqpmethod", compiled_nlp, {**options, **derivatives})
                 self.compiled = True
             except RuntimeError:  # no working compiler after all: evaluate in CasADi's virtual machine
                 compile = False
@@ -150,8 +178,9 @@ class SqpSolver:
             out = call(x0=u, p=staged, lbx=lower, ubx=upper, ubg=limits)
             u = np.clip(out["x"], lower, upper)
         ok, status = self._converged(out, params, lower, upper, limits)
+        shape = (self.problem.capacity, self.problem.horizon)
         return SolveResult(u.copy(), float(out["f"][0]), ok, -1, status, (time.perf_counter() - t0) * 1e3,
-                           out["g"].reshape(self.problem.capacity, self.problem.horizon).copy())
+                           out["g"].reshape(shape).copy(), out["lam_x"].copy(), out["lam_g"].reshape(shape).copy())
 
     def _converged(self, out, params, lower, upper, limits) -> tuple[bool, str]:
         """Whether the answer is a KKT point, judged from the answer alone.
@@ -180,27 +209,138 @@ class SqpSolver:
 
 
 def c_compiler() -> str | None:
-    """A C compiler for CasADi's JIT, if one is on the PATH."""
+    """A C compiler for the compiled problems, if one is on the PATH."""
     return shutil.which("gcc") or shutil.which("cc")
 
 
-def jit_options() -> dict:
-    """Options that compile a CasADi function to C (see :func:`in_jit_folder`)."""
-    return {"jit": True, "compiler": "shell", "jit_cleanup": True,
-            "jit_options": {"flags": ["-O1"], "compiler": c_compiler()}}
+def compiled_problem(problem: MpcProblem) -> tuple[dict, dict]:
+    """The mapped NLP and its derivatives, evaluated by compiled C code.
+
+    The NLP ``(x, p) -> (f, g)``, its reverse derivative (``adj1_mpc_nlp``, which CasADi
+    finds by name and uses for the gradients sqpmethod derives itself) and the
+    derivatives of :meth:`MpcProblem.derivatives` go into one C library in the private
+    :func:`jit_folder` (see :func:`compiled_library`), without changing the working
+    directory. (CasADi's own ``jit`` of an ``nlpsol`` writes its C source to the working
+    directory whatever its ``directory`` option says, so it is not used.)
+
+    Returns
+    -------
+    (derivatives, nlp)
+        ``{"jac_fg", "hess_lag"}`` for sqpmethod's options, and the NLP ``{x, p, f, g}``
+        whose f and g call the library.
+
+    Raises
+    ------
+    RuntimeError
+        If there is no working C compiler.
+    """
+    nlp = problem.nlp(mapped=True)
+    function = ca.Function("mpc_nlp", [nlp["x"], nlp["p"]], [nlp["f"], nlp["g"]], ["x", "p"], ["f", "g"])
+    derivatives = problem.derivatives(mapped=True)
+    library = ca.Importer(str(compiled_library([function, function.reverse(1), *derivatives.values()])), "dll")
+    x, p = ca.MX.sym("x", problem.horizon), ca.MX.sym("p", problem.n_params)
+    f, g = ca.external("mpc_nlp", library)(x, p)
+    return ({key: ca.external(value.name(), library) for key, value in derivatives.items()},
+            {"x": x, "p": p, "f": f, "g": g})
 
 
-@contextmanager
-def in_jit_folder():
-    """Work in the private JIT folder: CasADi writes its generated C source to the working directory."""
-    folder = Path(tempfile.gettempdir()) / "driverloop-jit"
-    folder.mkdir(exist_ok=True)
-    previous = os.getcwd()
-    os.chdir(folder)
+COMPILER_FLAGS = ("-O1", "-fPIC", "-shared")
+
+
+def compiled_library(functions: list) -> Path:
+    """A shared library of ``functions``' C code, compiled once and kept in :func:`jit_folder`.
+
+    The library is named by a hash of the generated C source, the compiler, its flags and
+    CasADi's version, so every process (each Dask or pool worker) that needs the same
+    code loads the one compiled before instead of compiling it again. It is compiled to
+    a temporary name and renamed into place, so a reader never sees a partial library and
+    builds in threads or processes at once do not interfere. Only a regular file of this
+    user's that nobody else can write is loaded.
+
+    Raises
+    ------
+    RuntimeError
+        If there is no C compiler or it fails.
+    """
+    compiler = c_compiler()
+    if compiler is None:
+        raise RuntimeError("no C compiler (gcc or cc) on the PATH")
+    generator = ca.CodeGenerator("driverloop_mpc", {"with_header": False})
+    for function in functions:
+        generator.add(function)
+    source = generator.dump()
+    key = "\n".join([source, compiler, " ".join(COMPILER_FLAGS), ca.__version__])
+    folder = jit_folder()
+    library = folder / f"mpc_{hashlib.sha256(key.encode()).hexdigest()[:40]}.so"
+    if not library.exists():
+        handle, c_file = tempfile.mkstemp(prefix=f"{library.stem}-", suffix=".c", dir=folder)
+        built = Path(c_file).with_suffix(".so")
+        try:
+            with os.fdopen(handle, "w") as stream:
+                stream.write(source)
+            try:
+                subprocess.run([compiler, *COMPILER_FLAGS, c_file, "-o", str(built)], check=True,
+                               capture_output=True, text=True)
+            except (OSError, subprocess.CalledProcessError) as error:
+                details = getattr(error, "stderr", "") or str(error)
+                raise RuntimeError(f"{compiler} failed on the generated C code: {details.strip()[:500]}") from error
+            os.replace(built, library)
+        finally:
+            Path(c_file).unlink(missing_ok=True)
+            built.unlink(missing_ok=True)
+    info = os.lstat(library)
+    if not stat.S_ISREG(info.st_mode) or (hasattr(os, "getuid") and info.st_uid != os.getuid()) \
+            or stat.S_IMODE(info.st_mode) & 0o022:
+        raise PermissionError(f"{library} is not a regular file of yours that only you can write: remove it")
+    return library
+
+
+def jit_folder() -> Path:
+    """The private per-user folder the JIT compiles into and loads code from, created 0700.
+
+    It is ``driverloop/jit`` under ``$XDG_CACHE_HOME`` when that is set to an absolute path,
+    otherwise under :func:`platformdirs.user_cache_dir` (``~/.cache`` on Linux); both
+    ``driverloop`` and ``jit`` are created 0700. Compiled code is loaded from it, so nobody
+    else may be able to write to either:
+
+    * a folder that exists but is not a real directory (a symlink or a file), or that
+      belongs to another user, is refused with a :class:`PermissionError` naming it;
+    * a folder of this user's with looser permissions than 0700 is repaired: it is set to
+      0700, and the ``jit`` folder is emptied, since files others could have put there
+      while it was open are not to be trusted.
+
+    Returns
+    -------
+    Path
+    """
+    base = os.environ.get("XDG_CACHE_HOME", "")
+    root = _private_folder(Path(base if os.path.isabs(base) else platformdirs.user_cache_dir()) / "driverloop")
+    return _private_folder(root / "jit", empty_if_repaired=True)
+
+
+def _private_folder(folder: Path, empty_if_repaired: bool = False) -> Path:
+    """``folder``, created 0700, or checked to be a real directory of this user's that only they can open."""
+    folder.parent.mkdir(parents=True, exist_ok=True)
     try:
-        yield
-    finally:
-        os.chdir(previous)
+        folder.mkdir(mode=0o700)
+        os.chmod(folder, 0o700)  # exactly 0700, whatever the umask
+    except FileExistsError:
+        pass
+    info = os.lstat(folder)
+    if not stat.S_ISDIR(info.st_mode):
+        raise PermissionError(f"{folder} is not a directory (a symlink or a file): remove it")
+    if hasattr(os, "getuid") and info.st_uid != os.getuid():
+        raise PermissionError(f"{folder} belongs to user id {info.st_uid}, not to you: "
+                              "remove it, or set XDG_CACHE_HOME to a folder of your own")
+    if stat.S_IMODE(info.st_mode) & 0o077:
+        os.chmod(folder, 0o700)
+        if empty_if_repaired:
+            for entry in folder.iterdir():
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
+    return folder
 
 
 def make_solver(name: str, problem: MpcProblem, **options):
