@@ -19,8 +19,15 @@ from study.errors import InputError, Terminated, end_on_signals
 SUBCOMMANDS = (simulate, reproduce, sweep, tree_command, fit_command, profile_command, bench_command)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line, like every other bad input (exit 2)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="driverloop",
         description="Human-in-the-loop eco-driving studies: SPaT/V2V speed advice, driver-error models, SMPC.")
     parser.add_argument("--version", action="version", version=f"driverloop {software_version()}")

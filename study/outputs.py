@@ -6,6 +6,7 @@ cannot be saved. Writability is probed by creating (and removing) a file, since
 permission bits say nothing for root or on a read-only mount.
 """
 
+import argparse
 import errno
 import tempfile
 from pathlib import Path
@@ -91,3 +92,16 @@ def output_file(path: Path | str, flag: str, suffixes: tuple[str, ...], overwrit
     _create_folder(target.parent, flag)
     _probe_writable(target.parent, flag)
     return target
+
+
+def path_argument(text: str) -> Path:
+    """An argparse ``type`` for paths: rejects the empty string, which ``Path`` would read as ".".
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For an empty or blank path (argparse reports it as a one-line usage error).
+    """
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty one")
+    return Path(text)
