@@ -49,36 +49,48 @@ def transition_counts(runs: list[np.ndarray], n: int) -> np.ndarray:
     return counts
 
 
-def _g_statistic(observed: np.ndarray, expected: np.ndarray) -> float:
-    mask = observed > 0
-    return float(2.0 * np.sum(observed[mask] * np.log(observed[mask] / expected[mask])))
+def _contingency_g(table: np.ndarray) -> tuple[float, int]:
+    """G^2 and degrees of freedom of a contingency table, its all-zero rows and columns left out.
+
+    A row or column never seen carries no information and no degree of freedom; a table
+    left with one row or one column has 0 degrees of freedom and G^2 = 0.
+    """
+    table = np.asarray(table, dtype=float)
+    table = table[table.sum(axis=1) > 0][:, table.sum(axis=0) > 0]
+    if table.shape[0] < 2 or table.shape[1] < 2:
+        return 0.0, 0
+    result = stats.chi2_contingency(table, correction=False, lambda_="log-likelihood")
+    return float(result.statistic), int(result.dof)
+
+
+def _g_test(g2: float, df: int) -> GTest:
+    return GTest(g2, df, float(stats.chi2.sf(g2, df)) if df > 0 else 1.0)
 
 
 def markov_against_iid(counts: np.ndarray) -> GTest:
-    """G^2 test of first-order dependence: are next-bin frequencies the same from every row?"""
-    rows, cols = counts.sum(axis=1), counts.sum(axis=0)
-    total = counts.sum()
-    if total == 0:
-        return GTest(0.0, 0, 1.0)
-    expected = np.outer(rows, cols) / total
-    df = max(int((rows > 0).sum() - 1) * int((cols > 0).sum() - 1), 0)
-    g2 = _g_statistic(counts, expected)
-    return GTest(g2, df, float(stats.chi2.sf(g2, df)) if df > 0 else 1.0)
+    """G^2 test of first-order dependence: are next-bin frequencies the same from every row?
+
+    The contingency test of independence of the transition counts (from-bin x to-bin), by
+    :func:`scipy.stats.chi2_contingency` with the log-likelihood statistic; bins never
+    left or never entered are left out, with their degrees of freedom.
+    """
+    return _g_test(*_contingency_g(counts))
 
 
 def homogeneity(groups: list[np.ndarray]) -> GTest:
-    """G^2 test that several count matrices come from one chain."""
-    pooled = sum(groups)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        q = np.where(pooled.sum(axis=1, keepdims=True) > 0, pooled / pooled.sum(axis=1, keepdims=True), 0.0)
+    """G^2 test that several count matrices come from one chain.
+
+    For each from-bin, the contingency test of groups x to-bin counts (groups that never
+    left the bin and to-bins never entered from it are left out); the statistics and
+    their degrees of freedom add up over the from-bins.
+    """
+    if not groups:
+        return _g_test(0.0, 0)
     g2, df = 0.0, 0
-    for a in range(pooled.shape[0]):
-        present = [g for g in groups if g[a].sum() > 0]
-        support = int((pooled[a] > 0).sum())
-        df += max(len(present) - 1, 0) * max(support - 1, 0)
-        for g in present:
-            g2 += _g_statistic(g[a], g[a].sum() * q[a])
-    return GTest(g2, df, float(stats.chi2.sf(g2, df)) if df > 0 else 1.0)
+    for a in range(groups[0].shape[0]):
+        row_g2, row_df = _contingency_g(np.array([g[a] for g in groups]))
+        g2, df = g2 + row_g2, df + row_df
+    return _g_test(g2, df)
 
 
 def held_out_loglik(runs: list[np.ndarray], n: int, prior: DirichletPrior) -> dict:
