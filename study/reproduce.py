@@ -1,8 +1,8 @@
 """``driverloop reproduce``: the paper's Tables 1 and 2, the 30-run comparison, and figures."""
 
+import contextlib
 import json
 import time
-from pathlib import Path
 
 import pandas as pd
 
@@ -11,11 +11,17 @@ from sim import software_version
 from sim.files import write_json_atomically
 from study.errors import InputError
 from study.subcommand import add_subcommand
-from study.executor import default_workers, run_all
+from study.executor import checked_workers, default_workers, run_all
 from study.figures import plot_runs, plot_space_time, plot_speed_comparison
+from study.outputs import output_folder
 from study.report import build_report
-from study.scenario import load_scenario
-from study.tasks import SUMMARY_COLUMNS, EpisodeTask, read_records, run_episode_task
+from study.scenario import load_scenario, with_overrides
+from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, run_episode_task
+
+MAX_RUNS = 10_000
+"""The most paired seeds a reproduction accepts (``--runs``)."""
+MAX_SEED = 2**32 - 1
+"""Seeds are integers from 0 to this (``--seed`` and every seed after it)."""
 
 EXAMPLES = """examples:
   driverloop reproduce --out results/reproduce
@@ -31,55 +37,71 @@ def add_parser(subparsers) -> None:
         description="Run every controller on the same seeds (common random numbers) for the paper's scenarios "
                     "and write summary.csv, report.md and the figures.",
         examples=EXAMPLES, run=run)
-    p.add_argument("--runs", type=int, default=30, help="paired seeds per scenario (default 30)")
-    p.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--runs", type=int, default=30, help=f"paired seeds per scenario, 1 to {MAX_RUNS} (default 30)")
+    p.add_argument("--seed", type=int, default=0, help=f"first seed, 0 to {MAX_SEED} (default 0)")
     p.add_argument("--scenarios", default="1,2", help="1, 2 (the paper's) or scenario files, comma-separated")
     p.add_argument("--controllers", default=",".join(MPC_CONTROLLERS), help="comma-separated (default: all)")
     p.add_argument("--duration", type=float, help="episode length in s (default: the scenario's, 400)")
     p.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario value, e.g. controller.mpc.smoothing.zeta_width_mps2=0.05")
-    p.add_argument("--label", default="", help="name this variant (prefixes the scenario column)")
+    p.add_argument("--label", default="", help="name this variant (prefixes the scenario column): letters, digits, "
+                                               "'.', '_' or '-'")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=default_workers(), help="processes (default: one per core)")
+    where.add_argument("--workers", type=int, default=default_workers(),
+                       help="processes, 1 to 256 (default: one per core)")
     where.add_argument("--scheduler", help="run on a Dask distributed cluster, tcp://HOST:PORT")
-    p.add_argument("--out", type=Path, required=True, help="results folder (a rerun resumes it)")
+    p.add_argument("--out", required=True, help="results folder (a rerun resumes it)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="rerun the episodes in --out that were recorded with other settings or another version")
 
 
 def scenario_names(text: str) -> list[str]:
     return [{"1": "paper-1", "2": "paper-2"}.get(item.strip(), item.strip()) for item in text.split(",") if item.strip()]
 
 
+def checked_seeds(first: int, runs: int) -> list[int]:
+    """The seeds ``first, ..., first + runs - 1``, checked against the documented limits."""
+    if not 1 <= runs <= MAX_RUNS:
+        raise InputError(f"--runs: expected an integer from 1 to {MAX_RUNS}, got {runs}")
+    if not 0 <= first <= MAX_SEED - runs + 1:
+        raise InputError(f"--seed: expected an integer from 0 to {MAX_SEED - runs + 1} (seeds run to {MAX_SEED}), "
+                         f"got {first}")
+    return list(range(first, first + runs))
+
+
 def run(args) -> int:
-    if args.runs < 1:
-        raise InputError(f"--runs: expected an integer >= 1, got {args.runs}")
-    if args.workers < 1:
-        raise InputError(f"--workers: expected an integer >= 1, got {args.workers}")
+    seeds = checked_seeds(args.seed, args.runs)
+    checked_workers(args.workers)
+    if args.label:
+        checked_name(args.label, "--label")
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
     unknown = [c for c in controllers if c not in MPC_CONTROLLERS + ("glosa",)]
     if unknown or not controllers:
         raise InputError(f"--controllers: expected names among {', '.join(MPC_CONTROLLERS + ('glosa',))}, "
                          f"got {args.controllers!r}")
     scenarios = scenario_names(args.scenarios)
-    loaded = {name: load_scenario(name, tuple(args.settings)) for name in scenarios}  # validate before running
-    seeds = list(range(args.seed, args.seed + args.runs))
-    tasks = [EpisodeTask(name, controller, seed, str(args.out), tuple(args.settings), args.duration,
-                         label=_label(args.label, loaded[name].name))
+    loaded = {name: load_scenario(name, tuple(args.settings)) for name in scenarios}
+    resolved = {(name, c): with_overrides(loaded[name], controller=c, duration_s=args.duration)  # validate all
+                for name in scenarios for c in controllers}                                    # before running
+    tasks = [EpisodeTask(resolved[name, controller], seed, _label(args.label, loaded[name].name))
              for name in scenarios for controller in controllers for seed in seeds]
-    args.out.mkdir(parents=True, exist_ok=True)
-    pending = [t for t in tasks if not t.done()]
-    earlier_s = _earlier_wall_time_s(args.out / "meta.json") if len(pending) < len(tasks) else 0.0
+    out = output_folder(args.out, "--out")  # "" is refused, not read as "."
+    folder = EpisodeFolder(out)
+    pending = folder.pending(tasks, overwrite=args.overwrite)
+    earlier_s = folder.earlier_wall_time_s() if len(pending) < len(tasks) else 0.0
     started = time.perf_counter()
-    for _ in run_all(run_episode_task, pending, args.workers, "reproduce", args.scheduler):
-        pass
+    with contextlib.closing(run_all(run_episode_task, pending, args.workers, "reproduce", args.scheduler)) as done:
+        for task, outcome in done:
+            folder.write(task, outcome)
     wall = time.perf_counter() - started + earlier_s
-    summary = pd.DataFrame([r for t in tasks for r in read_records(t)], columns=list(SUMMARY_COLUMNS))
+    summary = pd.DataFrame([r for t in tasks for r in folder.records(t)], columns=list(SUMMARY_COLUMNS))
     summary = summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
-    summary.to_csv(args.out / "summary.csv", index=False)
-    first = next(iter(loaded.values()))
+    summary.to_csv(out / "summary.csv", index=False)
+    first = resolved[scenarios[0], controllers[0]]
     meta = {
         "runs": args.runs, "seeds": seeds, "scenarios": scenarios, "controllers": controllers,
         "settings": list(args.settings), "label": args.label,
-        "duration_s": args.duration or first.world.duration_s, "route_light": first.world.route_light,
+        "duration_s": first.world.duration_s, "route_light": first.world.route_light,
         "zeta_width_mps2": first.controller.mpc.smoothing.zeta_width_mps2,
         "tree": f"{first.controller.mpc.tree.method} (N_max {first.controller.mpc.tree.n_max}, "
                 f"p_th {first.controller.mpc.tree.p_th:g}, K {first.controller.mpc.tree.k})",
@@ -87,46 +109,39 @@ def run(args) -> int:
         "discounted": list(first.controller.mpc.discounted),
         "wall_time_s": wall, "episodes_run": len(pending),
         "workers": args.scheduler or args.workers,
-        "software_version": software_version(), "episodes": str(args.out / "episodes"),
+        "software_version": software_version(), "episodes": str(out / "episodes"),
     }
-    write_json_atomically(args.out / "meta.json", meta)
-    (args.out / "report.md").write_text(build_report(summary, meta))
-    _figures(summary, tasks, args.out, seeds[0])
-    print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {args.out}/summary.csv, "
+    write_json_atomically(out / "meta.json", meta)
+    (out / "report.md").write_text(build_report(summary, meta))
+    _figures(summary, tasks, folder, seeds[0])
+    print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {out}/summary.csv, "
           f"report.md and figures")
     return 0
 
 
-def _earlier_wall_time_s(meta_path: Path) -> float:
-    """Wall time of the runs a resumed reproduction builds on (0 when they left no meta.json)."""
-    if not meta_path.exists():
-        return 0.0
-    try:
-        return float(json.loads(meta_path.read_text())["wall_time_s"])
-    except (ValueError, KeyError, TypeError):
-        raise InputError(f"{meta_path}: field 'wall_time_s': expected a JSON object with a number of seconds "
-                         "(delete the file to resume without it)") from None
-
-
 def _label(label: str, name: str) -> str:
-    return f"{label}:{name}" if label else ""
+    """The name of a scenario's episodes: ``label:name``, or the scenario's own name."""
+    checked_name(name, f"scenario {name!r}: name")
+    return f"{label}:{name}" if label else name
 
 
-def _figures(summary: pd.DataFrame, tasks: list[EpisodeTask], out: Path, seed: int) -> None:
+def _figures(summary: pd.DataFrame, tasks: list[EpisodeTask], folder: EpisodeFolder, seed: int) -> None:
+    out = folder.out
     present = set(summary["controller"])
     for scenario in dict.fromkeys(summary["scenario"]):
         safe = scenario.replace(":", "_")
         compared = tuple(c for c in ("smpc", "ce", "frozen") if c in present)
         if compared:
             plot_runs(summary, scenario, compared, out / f"{safe}_runs.png")
-        first = {t.controller: t for t in tasks if t.seed == seed and (t.label or Path(t.scenario).stem) == scenario}
-        speeds = {c: pd.read_parquet(first[c].trajectory_path) for c in ("ideal", "smpc", "passive") if c in first}
+        first = {t.controller: t for t in tasks if t.seed == seed and t.name == scenario}
+        speeds = {c: pd.read_parquet(folder.trajectory_path(first[c])) for c in ("ideal", "smpc", "passive")
+                  if c in first}
         if speeds:
             plot_speed_comparison(speeds, out / f"{safe}_speeds.png",
                                   f"{scenario}, seed {seed}: speed profiles ({', '.join(speeds)})")
         shown = next((c for c in ("smpc", *first) if c in first), None)
         if shown is not None:
-            lights = pd.read_csv(out / "lights" / f"{scenario}__seed{seed:04d}.csv")
-            plot_space_time(pd.read_parquet(first[shown].trajectory_path), lights,
+            lights = pd.read_csv(folder.lights_path(scenario, seed))
+            plot_space_time(pd.read_parquet(folder.trajectory_path(first[shown])), lights,
                             out / f"{safe}_space_time.png", f"{scenario}, {shown}, seed {seed}")
     (out / "figures.json").write_text(json.dumps(sorted(p.name for p in out.glob("*.png"))))

@@ -14,12 +14,19 @@ The grid is TOML::
     settings = ["controller.mpc.smoothing.zeta_width_mps2=0.05"]
 
 Every cell is one episode, run on the local process pool or, with ``--scheduler``, on
-a Dask distributed cluster. Each episode's files are written as it finishes, and a rerun
-skips finished ones, so an interrupted sweep resumes.
+a Dask distributed cluster. Each episode's files are written (by this process, never by
+a worker) as it finishes, and a rerun skips finished ones recorded with the same
+configuration, so an interrupted sweep resumes.
+
+Variant names and driver names (a profile's name, or a profile file's stem) become
+file names, so they follow :data:`study.tasks.NAME_PATTERN`; a driver is passed to the
+scenario as a quoted TOML string, whatever characters its path holds.
 """
 
+import contextlib
+import json
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
@@ -30,10 +37,19 @@ from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.subcommand import add_subcommand
-from study.executor import default_workers, run_all
+from study.executor import checked_workers, default_workers, run_all
 from study.figures import plot_sweep
-from study.scenario import load_scenario
-from study.tasks import SUMMARY_COLUMNS, EpisodeTask, read_records, run_episode_task
+from study.outputs import output_folder
+from study.scenario import load_scenario, with_overrides
+from study.tasks import NAME_PATTERN, NAME_RULE, SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, \
+    run_episode_task
+
+MAX_SEED = 2**32 - 1
+"""Seeds are integers from 0 to this."""
+MAX_SEEDS = 10_000
+"""The most seeds a grid may list or count."""
+MAX_EPISODES = 100_000
+"""The most episodes (cells) a grid may hold."""
 
 EXAMPLES = """examples:
   driverloop sweep grid.toml --out results/sweep
@@ -48,7 +64,9 @@ class SeedRange:
     count: int = 1
 
     def __post_init__(self):
-        require(self.count >= 1, "count", "an integer >= 1", self.count)
+        require(1 <= self.count <= MAX_SEEDS, "count", f"an integer from 1 to {MAX_SEEDS}", self.count)
+        require(0 <= self.start <= MAX_SEED - self.count + 1, "start",
+                f"an integer from 0 to {MAX_SEED - self.count + 1}", self.start)
 
 
 @dataclass(frozen=True)
@@ -57,6 +75,9 @@ class Variant:
 
     name: str = "base"
     settings: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        require(bool(NAME_PATTERN.fullmatch(self.name)), "name", NAME_RULE, self.name)
 
 
 @dataclass(frozen=True)
@@ -73,29 +94,71 @@ class Grid:
     variants: tuple[Variant, ...] = (Variant(),)
 
     def __post_init__(self):
-        names = MPC_CONTROLLERS + ("glosa",)
-        require(all(c in names for c in self.controllers) and self.controllers, "controllers",
-                "names among " + ", ".join(names), list(self.controllers))
+        known = MPC_CONTROLLERS + ("glosa",)
+        require(all(c in known for c in self.controllers) and self.controllers, "controllers",
+                "names among " + ", ".join(known), list(self.controllers))
         require(len(self.scenarios) >= 1, "scenarios", "at least one scenario")
         require(len({v.name for v in self.variants}) == len(self.variants), "variants", "distinct names")
         require(self.duration_s >= 0, "duration_s", "a number >= 0 (0: the scenario's)", self.duration_s)
+        for driver in self.drivers:
+            require(not driver or bool(NAME_PATTERN.fullmatch(driver_name(driver))), "drivers",
+                    f"profile names or files whose name (without .json) has {NAME_RULE}", driver)
+        labels = [driver_name(d) if d else "own" for d in self.drivers]
+        require(len(set(labels)) == len(labels), "drivers",
+                "distinct names (a file counts by its stem, \"\" as own)", list(self.drivers))
+        require(len(self.seed_list) <= MAX_SEEDS and all(0 <= s <= MAX_SEED for s in self.seed_list), "seeds",
+                f"at most {MAX_SEEDS} integers from 0 to {MAX_SEED}", list(self.seed_list)[:5])
+        require(len(set(self.seed_list)) == len(self.seed_list), "seeds", "distinct seeds", list(self.seed_list))
+        cells = len(self.scenarios) * len(self.controllers) * len(self.drivers) * len(self.variants) * len(
+            self.seed_values())
+        require(cells <= MAX_EPISODES, "(the grid)", f"at most {MAX_EPISODES} episodes", cells)
 
     def seed_values(self) -> list[int]:
         return list(self.seed_list) or list(range(self.seeds.start, self.seeds.start + self.seeds.count))
 
-    def tasks(self, out: Path) -> list[EpisodeTask]:
-        """One episode task per cell of the grid."""
+    def cells(self) -> list[tuple[str, str, Variant]]:
+        """Every (scenario, driver, variant) combination, whose scenario is one episode per controller and seed."""
+        return [(scenario, driver, variant) for scenario in self.scenarios for driver in self.drivers
+                for variant in self.variants]
+
+    def tasks(self, source: str = "the grid") -> list[EpisodeTask]:
+        """One episode task per cell of the grid, its scenario resolved and validated.
+
+        Parameters
+        ----------
+        source : str
+            Names the grid in messages (its file).
+
+        Raises
+        ------
+        InputError
+            If a cell's scenario, overrides, driver or duration is not valid.
+        """
         tasks = []
-        for scenario in self.scenarios:
-            for driver in self.drivers:
-                for variant in self.variants:
-                    settings = self.settings + variant.settings + ((f'driver.profile="{driver}"',) if driver else ())
-                    label = f"{variant.name}:{driver or 'own'}:{Path(scenario).stem}"
-                    for controller in self.controllers:
-                        for seed in self.seed_values():
-                            tasks.append(EpisodeTask(scenario, controller, seed, str(out), settings,
-                                                     self.duration_s or None, label=label))
+        for scenario, driver, variant in self.cells():
+            settings = self.settings + variant.settings + ((f"driver.profile={toml_string(driver)}",) if driver else ())
+            loaded = load_scenario(scenario, settings)
+            checked_name(loaded.name, f"scenario {scenario!r}: name")
+            try:
+                loaded = with_overrides(loaded, duration_s=self.duration_s or None)
+            except InputError as exc:
+                raise InputError(f"{source}: duration_s = {self.duration_s:g} for scenario {scenario}: {exc}") from None
+            label = f"{variant.name}:{driver_name(driver) if driver else 'own'}:{loaded.name}"  # names checked above
+            for controller in self.controllers:
+                resolved = with_overrides(loaded, controller=controller)
+                tasks.extend(EpisodeTask(resolved, seed, label) for seed in self.seed_values())
         return tasks
+
+
+def driver_name(driver: str) -> str:
+    """The name a grid's driver gives its files: a profile's name, or a profile file's stem."""
+    return Path(driver).stem if driver.endswith(".json") or "/" in driver or "\\" in driver else driver
+
+
+def toml_string(text: str) -> str:
+    """``text`` as a TOML basic string, every quote, backslash and control character escaped."""
+    escaped = json.dumps(text, ensure_ascii=False)  # JSON's escapes (\" \\ \n \uXXXX) are TOML's too
+    return escaped.replace("\x7f", "\\u007f")
 
 
 def load_grid(path: Path) -> Grid:
@@ -112,43 +175,44 @@ def add_parser(subparsers) -> None:
                     "writing each episode as it finishes; a rerun resumes.",
         examples=EXAMPLES, run=run)
     p.add_argument("grid", type=Path, help="grid TOML")
-    p.add_argument("--out", type=Path, required=True, help="results folder (a rerun resumes it)")
+    p.add_argument("--out", required=True, help="results folder (a rerun resumes it)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="rerun the episodes in --out that were recorded with other settings or another version")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=default_workers(), help="local processes (default: cores)")
+    where.add_argument("--workers", type=int, default=default_workers(),
+                       help="local processes, 1 to 256 (default: cores)")
     where.add_argument("--scheduler", help="a Dask distributed scheduler, tcp://HOST:PORT")
 
 
 def run(args) -> int:
     grid = load_grid(args.grid)
-    if args.workers < 1:
-        raise InputError(f"--workers: expected an integer >= 1, got {args.workers}")
-    tasks = grid.tasks(args.out)
-    for scenario in grid.scenarios:  # validate every combination before running any
-        for driver in grid.drivers:
-            for variant in grid.variants:
-                load_scenario(scenario, grid.settings + variant.settings
-                              + ((f'driver.profile="{driver}"',) if driver else ()))
-    args.out.mkdir(parents=True, exist_ok=True)
-    pending = [t for t in tasks if not t.done()]
+    checked_workers(args.workers)
+    tasks = grid.tasks(str(args.grid))  # validates every combination before running any
+    out = output_folder(args.out, "--out")  # "" is refused, not read as "."
+    folder = EpisodeFolder(out)
+    pending = folder.pending(tasks, overwrite=args.overwrite)
+    earlier_s = folder.earlier_wall_time_s() if len(pending) < len(tasks) else 0.0
     started = time.perf_counter()
-    for _ in run_all(run_episode_task, pending, args.workers, "sweep", args.scheduler):
-        pass
-    wall = time.perf_counter() - started
-    summary = collect(tasks)
-    summary.to_csv(args.out / "summary.csv", index=False)
+    with contextlib.closing(run_all(run_episode_task, pending, args.workers, "sweep", args.scheduler)) as done:
+        for task, outcome in done:
+            folder.write(task, outcome)
+    wall = time.perf_counter() - started + earlier_s
+    summary = collect(tasks, folder)
+    summary.to_csv(out / "summary.csv", index=False)
     table = summary_table(summary)
-    (args.out / "summary_table.csv").write_text(table.to_csv())
-    plot_sweep(table, args.out / "sweep.png")
-    write_json_atomically(args.out / "meta.json", {"grid": str(args.grid), "episodes": len(tasks),
+    (out / "summary_table.csv").write_text(table.to_csv())
+    plot_sweep(table, out / "sweep.png")
+    write_json_atomically(out / "meta.json", {"grid": str(args.grid), "episodes": len(tasks),
                                                    "run_now": len(pending), "wall_time_s": wall,
                                                    "executor": args.scheduler or f"{args.workers} local processes"})
     print(table.to_string(float_format=lambda x: f"{x:.2f}"))
-    print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {args.out}/summary.csv and sweep.png")
+    print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {out}/summary.csv and sweep.png")
     return 0
 
 
-def collect(tasks: list[EpisodeTask]) -> pd.DataFrame:
-    summary = pd.DataFrame([r for t in tasks for r in read_records(t)], columns=list(SUMMARY_COLUMNS))
+def collect(tasks: list[EpisodeTask], folder: EpisodeFolder) -> pd.DataFrame:
+    """The summary rows of every task, from their records in ``folder``."""
+    summary = pd.DataFrame([r for t in tasks for r in folder.records(t)], columns=list(SUMMARY_COLUMNS))
     return summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
 
 

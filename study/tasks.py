@@ -1,18 +1,32 @@
-"""One headless episode as a task for a process pool, and its result records.
+"""One headless episode as a task for a process pool or a Dask cluster, and its records.
 
-A task is a small frozen description (scenario, overrides, controller, seed); the
-worker loads the scenario, runs the episode, writes the trajectory Parquet file and the
-per-vehicle records of the episode into the results folder, and returns the records.
-A task whose record file exists is finished, so an interrupted study resumes.
+A task is a small frozen description: the resolved scenario (every override, the
+controller and the duration applied on the client), the seed, and the name its files
+and summary rows carry. A worker runs it and returns everything the episode produced
+(:class:`EpisodeOutcome`); it writes nothing, so workers need no disk shared with the
+client. The client writes each outcome into the results folder
+(:class:`EpisodeFolder`) as it arrives.
+
+An episode's record is keyed by a hash of its configuration (the resolved scenario,
+the seed and the software version). A rerun into the same folder keeps a recorded
+episode only if its hash is the one the rerun would record; any other record is
+refused, naming the first setting that differs, unless the rerun overwrites it.
 """
 
+import hashlib
 import json
+import re
+from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
+import pandas as pd
+
+from sim import software_version
 from sim.files import write_json_atomically
 from study.episodes import run_scenario
-from study.scenario import load_scenario, with_overrides
+from study.errors import InputError
+from study.scenario import Scenario
 
 SUMMARY_COLUMNS = (
     "scenario", "controller", "seed", "vehicle", "mpg", "fuel_ml", "distance_m", "idle_s", "stops",
@@ -21,6 +35,27 @@ SUMMARY_COLUMNS = (
     "rms_tracking_error_mps2", "filtered_steps",
 )
 
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
+"""A name that becomes part of a file name: ASCII letters, digits, ``.``, ``_``, ``-``;
+at most 64 characters, starting with a letter or a digit."""
+
+NAME_RULE = "letters, digits, '.', '_' or '-' (at most 64, starting with a letter or digit)"
+
+
+def checked_name(text: str, what: str) -> str:
+    """``text`` if it may be part of a file name, else an :class:`InputError` naming ``what``.
+
+    Parameters
+    ----------
+    text : str
+        The name (a label, a variant, a driver, a scenario's name).
+    what : str
+        The flag or key that gave it, for the message (``--label``).
+    """
+    if not isinstance(text, str) or not NAME_PATTERN.fullmatch(text):
+        raise InputError(f"{what}: expected {NAME_RULE}, got {str(text)[:80]!r}")
+    return text
+
 
 @dataclass(frozen=True)
 class EpisodeTask:
@@ -28,68 +63,223 @@ class EpisodeTask:
 
     Attributes
     ----------
-    scenario : str
-        Shipped scenario name or scenario file.
-    controller : str
+    scenario : Scenario
+        The resolved scenario: its file with every ``--set`` override, the controller
+        and the duration applied, and validated.
     seed : int
-    out : str
-        Results folder.
-    settings : tuple of str
-        ``key=value`` scenario overrides.
-    duration_s : float or None
-        Episode length override.
-    label : str
-        Names the variant in file names and the ``scenario`` column (default: the
-        scenario's own name).
+    name : str
+        Names the episode in file names and the ``scenario`` column (a label such as
+        ``heavy:paper-1``, or the scenario's own name). Parts separated by ``:`` each
+        follow :data:`NAME_PATTERN`.
     """
 
-    scenario: str
-    controller: str
+    scenario: Scenario
     seed: int
-    out: str
-    settings: tuple[str, ...] = ()
-    duration_s: float | None = None
-    label: str = ""
+    name: str
+
+    @property
+    def controller(self) -> str:
+        return self.scenario.controller.name
 
     @property
     def key(self) -> str:
-        name = self.label or Path(self.scenario).stem
-        return f"{name}__{self.controller}__seed{self.seed:04d}"
+        """The stem of the episode's file names."""
+        return f"{self.name}__{self.controller}__seed{self.seed:04d}"
 
-    @property
-    def record_path(self) -> Path:
-        return Path(self.out) / "episodes" / f"{self.key}.json"
-
-    @property
-    def trajectory_path(self) -> Path:
-        return Path(self.out) / "episodes" / f"{self.key}.parquet"
-
-    def done(self) -> bool:
-        return self.record_path.exists()
+    def configuration(self) -> dict:
+        """What the episode's numbers depend on: the resolved scenario, the seed and the
+        software version (JSON-able)."""
+        return {"scenario": asdict(self.scenario), "seed": self.seed, "software_version": software_version()}
 
 
-def run_episode_task(task: EpisodeTask) -> list[dict]:
-    """Run the task's episode, write its files, and return its per-vehicle records."""
-    scenario = with_overrides(load_scenario(task.scenario, task.settings), controller=task.controller,
-                              duration_s=task.duration_s)
-    result = run_scenario(scenario, task.seed)
-    folder = task.record_path.parent
-    folder.mkdir(parents=True, exist_ok=True)
-    result.trajectory.to_parquet(task.trajectory_path, index=False)
-    lights = Path(task.out) / "lights" / f"{task.label or scenario.name}__seed{task.seed:04d}.csv"
-    lights.parent.mkdir(parents=True, exist_ok=True)
-    result.lights.to_csv(lights, index=False)
+def configuration_hash(configuration: dict) -> str:
+    """SHA-256 of a configuration in canonical JSON (sorted keys; ``20`` and ``20.0`` alike)."""
+    text = json.dumps(_canonical(configuration), sort_keys=True, separators=(",", ":"), allow_nan=True)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _canonical(value):
+    if isinstance(value, dict):
+        return {str(k): _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+@dataclass(frozen=True)
+class EpisodeOutcome:
+    """Everything an episode produced, returned by the worker for the client to write.
+
+    Attributes
+    ----------
+    records : list of dict
+        One summary row per vehicle (the columns :data:`SUMMARY_COLUMNS`).
+    events : list of dict
+        The episode's events (red-light violations, collisions, fallbacks).
+    trajectory : pandas.DataFrame
+    lights : pandas.DataFrame
+    software_version : str
+        The worker's driverloop version.
+    """
+
+    records: list
+    events: list
+    trajectory: pd.DataFrame
+    lights: pd.DataFrame
+    software_version: str
+
+
+def run_episode_task(task: EpisodeTask) -> EpisodeOutcome:
+    """Run the task's episode and return what it produced; writes no file."""
+    result = run_scenario(task.scenario, task.seed)
     records = []
     for m in result.vehicles:
         metrics = asdict(m)
         metrics["vehicle"] = metrics.pop("id")
-        records.append({"scenario": task.label or scenario.name, "controller": task.controller, "seed": task.seed,
+        records.append({"scenario": task.name, "controller": task.controller, "seed": task.seed,
                         **{k: metrics[k] for k in SUMMARY_COLUMNS if k in metrics}})
-    write_json_atomically(task.record_path, {"task": asdict(task), "records": records,
-                                             "events": result.events.to_dict("records")})
-    return records
+    return EpisodeOutcome(records=records, events=result.events.to_dict("records"), trajectory=result.trajectory,
+                          lights=result.lights, software_version=software_version())
 
 
-def read_records(task: EpisodeTask) -> list[dict]:
-    """The records a finished task wrote."""
-    return json.loads(task.record_path.read_text())["records"]
+@dataclass(frozen=True)
+class EpisodeFolder:
+    """A study's results folder: ``episodes/<key>.json`` and ``.parquet``, ``lights/``
+    and ``meta.json``.
+
+    Attributes
+    ----------
+    out : Path
+        The folder (checked by :func:`study.outputs.output_folder`).
+    """
+
+    out: Path
+
+    def record_path(self, task: EpisodeTask) -> Path:
+        return self.out / "episodes" / f"{task.key}.json"
+
+    def trajectory_path(self, task: EpisodeTask) -> Path:
+        return self.out / "episodes" / f"{task.key}.parquet"
+
+    def lights_path(self, name: str, seed: int) -> Path:
+        return self.out / "lights" / f"{name}__seed{seed:04d}.csv"
+
+    def pending(self, tasks: list[EpisodeTask], overwrite: bool = False) -> list[EpisodeTask]:
+        """The tasks to run: those without a record, and (with ``overwrite``) those whose
+        record was made with another configuration.
+
+        Raises
+        ------
+        InputError
+            Without ``overwrite``, on the first record whose configuration hash differs
+            from the task's (or that has none), naming the first setting that differs.
+        """
+        twice = [key for key, n in Counter(t.key for t in tasks).items() if n > 1]
+        if twice:
+            raise InputError(f"two episodes would share the files {twice[0]}.*: give the scenarios distinct names")
+        pending = []
+        for task in tasks:
+            path = self.record_path(task)
+            if not path.exists():
+                pending.append(task)
+                continue
+            configuration = task.configuration()
+            try:
+                recorded = self._read(path)
+            except InputError:
+                if not overwrite:
+                    raise
+                pending.append(task)
+                continue
+            if recorded.get("configuration_hash") == configuration_hash(configuration):
+                continue
+            if not overwrite:
+                raise InputError(f"--out {self.out}: {path.relative_to(self.out)} was "
+                                 f"{_difference(recorded, configuration)}; pass --overwrite to rerun such "
+                                 "episodes, or choose another folder")
+            pending.append(task)
+        return pending
+
+    def write(self, task: EpisodeTask, outcome: EpisodeOutcome) -> None:
+        """Write an episode's files; its record last, so a record means a complete episode.
+
+        Raises
+        ------
+        InputError
+            If the worker runs another driverloop version than this client.
+        """
+        configuration = task.configuration()
+        if outcome.software_version != configuration["software_version"]:
+            raise InputError(f"a worker runs driverloop {outcome.software_version}, this client "
+                             f"{configuration['software_version']}: install the same version on every worker")
+        self.trajectory_path(task).parent.mkdir(parents=True, exist_ok=True)
+        outcome.trajectory.to_parquet(self.trajectory_path(task), index=False)
+        lights = self.lights_path(task.name, task.seed)
+        lights.parent.mkdir(parents=True, exist_ok=True)
+        outcome.lights.to_csv(lights, index=False)
+        write_json_atomically(self.record_path(task), {
+            "task": {"name": task.name, "controller": task.controller, "seed": task.seed},
+            "configuration_hash": configuration_hash(configuration), "configuration": configuration,
+            "records": outcome.records, "events": outcome.events})
+
+    def records(self, task: EpisodeTask) -> list[dict]:
+        """The summary rows of a recorded episode."""
+        return self._read(self.record_path(task))["records"]
+
+    def earlier_wall_time_s(self) -> float:
+        """Wall time of the runs a resumed study builds on (0 when they left no meta.json)."""
+        meta = self.out / "meta.json"
+        if not meta.exists():
+            return 0.0
+        try:
+            return float(json.loads(meta.read_text())["wall_time_s"])
+        except (ValueError, KeyError, TypeError):
+            raise InputError(f"{meta}: field 'wall_time_s': expected a JSON object with a number of seconds "
+                             "(delete the file to resume without it)") from None
+
+    def _read(self, path: Path) -> dict:
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if not isinstance(doc, dict) or not isinstance(doc.get("records"), list):
+                raise ValueError
+        except (OSError, ValueError):
+            raise InputError(f"--out {self.out}: {path.relative_to(self.out)} is not an episode record; "
+                             "delete it or pass --overwrite") from None
+        return doc
+
+
+_ABSENT = object()
+
+
+def _difference(recorded: dict, configuration: dict) -> str:
+    """How a record's configuration differs from ``configuration``, phrased to follow "was"."""
+    old = recorded.get("configuration")
+    if not isinstance(old, dict) or "configuration_hash" not in recorded:
+        return "recorded by an older driverloop without a configuration hash"
+    old_flat, new_flat = _flat(old.get("scenario", {})), _flat(configuration["scenario"])
+    for key in list(new_flat) + [k for k in old_flat if k not in new_flat]:
+        before, now = old_flat.get(key, _ABSENT), new_flat.get(key, _ABSENT)
+        if before is _ABSENT or now is _ABSENT or _canonical(before) != _canonical(now):
+            return f"recorded with {key}={_short(before)}, this run has {key}={_short(now)}"
+    if old.get("software_version") != configuration["software_version"]:
+        return (f"recorded by software_version {old.get('software_version')}, this run is "
+                f"{configuration['software_version']}")
+    return "recorded with another configuration"
+
+
+def _flat(tree, prefix: str = "") -> dict:
+    """A nested mapping as ``{dotted.key: value}``."""
+    if not isinstance(tree, dict):
+        return {prefix: tree}
+    flat = {}
+    for key, value in tree.items():
+        flat.update(_flat(value, f"{prefix}.{key}" if prefix else str(key)))
+    return flat
+
+
+def _short(value) -> str:
+    """A value for a one-line message, in JSON, cut to 60 characters."""
+    text = "(absent)" if value is _ABSENT else json.dumps(value, allow_nan=True)
+    return text if len(text) <= 60 else text[:57] + "..."

@@ -72,10 +72,33 @@ def test_a_resume_over_an_unreadable_meta_file_exits_2_and_keeps_the_episodes(re
 
 
 @pytest.mark.parametrize("argv, named", [
-    (["--runs", "0"], "--runs"), (["--controllers", "magic"], "--controllers"),
+    (["--runs", "0"], "--runs"), (["--runs", "100000"], "--runs"), (["--seed", "-1"], "--seed"),
+    (["--seed", str(2**32)], "--seed"), (["--workers", "0"], "--workers"), (["--workers", "100000"], "--workers"),
+    (["--controllers", "magic"], "--controllers"),
     (["--scenarios", "nope.toml"], "nope.toml"), (["--set", "world.duration_s=\"x\""], "world.duration_s"),
-    (["--set", "nonsense"], "--set"),
+    (["--set", "nonsense"], "--set"), (["--duration", "-5"], "--duration"), (["--duration", "0.1"], "--duration"),
+    (["--scenarios", "1,1"], "distinct names"), (["--label", "../outside"], "--label"), (["--label", "a\"b"], "--label"), (["--label", "x" * 65], "--label"),
 ])
-def test_bad_reproduce_input_exits_2(argv, named, tmp_path, capsys):
-    assert main(["reproduce", *argv, "--out", str(tmp_path)]) == 2
-    assert named in capsys.readouterr().err
+def test_bad_reproduce_input_exits_2_with_one_line_before_any_episode(argv, named, tmp_path, capsys):
+    assert main(["reproduce", "--scenarios", "1", "--controllers", "passive", "--runs", "1", "--duration", "20",
+                 *argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert named in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out" / "episodes").exists() and not (tmp_path / "outside").exists()
+
+
+def test_the_whole_resolved_scenario_is_checked_before_the_first_episode(tmp_path, capsys):
+    argv = ["reproduce", "--runs", "1", "--scenarios", "1", "--controllers", "passive,oracle", "--duration", "20",
+            "--workers", "1", "--set", 'driver.kind="human"', "--out", str(tmp_path)]
+    assert main(argv) == 2
+    assert "oracle" in capsys.readouterr().err
+    assert not list(tmp_path.rglob("*.json"))
+
+
+@pytest.mark.parametrize("out", ["taken", "", " "])
+def test_an_out_that_names_a_file_or_nothing_exits_2(out, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "taken").write_text("")
+    assert main([*ARGS, "--out", out]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert [p.name for p in tmp_path.iterdir()] == ["taken"]

@@ -1,5 +1,6 @@
 """``driverloop sweep``: the grid, the local pool, a Dask cluster, and resuming."""
 
+import json
 import subprocess
 import sys
 import time
@@ -47,9 +48,9 @@ def numbers(folder: Path) -> pd.DataFrame:
 
 
 def test_the_grid_is_every_combination(grid_file, tmp_path):
-    tasks = load_grid(grid_file).tasks(tmp_path)
+    tasks = load_grid(grid_file).tasks()
     assert len(tasks) == 1 * 2 * 2 * 2 * 2
-    assert {t.label for t in tasks} == {"base:own:paper-1", "base:persistent:paper-1", "slow-target:own:paper-1",
+    assert {t.name for t in tasks} == {"base:own:paper-1", "base:persistent:paper-1", "slow-target:own:paper-1",
                                          "slow-target:persistent:paper-1"}
 
 
@@ -63,12 +64,31 @@ def test_a_local_sweep_writes_every_episode_a_summary_and_a_figure(local_sweep):
     assert not persistent["mpg"].reset_index(drop=True).equals(own["mpg"].reset_index(drop=True))
 
 
-def test_a_dask_cluster_gives_the_same_numbers_as_the_local_pool(grid_file, local_sweep, tmp_path):
+def test_a_dask_cluster_whose_workers_share_no_folder_with_the_client_gives_the_local_pools_numbers(
+        grid_file, local_sweep, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
+
+    def own_folder():  # each worker works in, and keeps its temporary files in, a folder of its own
+        import os
+        import tempfile
+
+        folder = tempfile.mkdtemp(prefix="worker-")
+        os.chdir(folder)
+        os.environ["TMPDIR"] = tempfile.tempdir = folder
+        return folder
+
+    client_folder = tmp_path / "client"
+    client_folder.mkdir()
+    monkeypatch.chdir(client_folder)  # the client writes to a relative --out that no worker can resolve
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
-        assert main(["sweep", str(grid_file), "--scheduler", cluster.scheduler_address, "--out", str(tmp_path)]) == 0
-    pd.testing.assert_frame_equal(numbers(tmp_path), numbers(local_sweep))
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        worker_folders = client.run(own_folder)
+        assert main(["sweep", str(grid_file), "--scheduler", cluster.scheduler_address, "--out", "results"]) == 0
+    assert len(set(worker_folders.values())) == 2
+    pd.testing.assert_frame_equal(numbers(client_folder / "results"), numbers(local_sweep))
+    assert len(list((client_folder / "results" / "episodes").glob("*.parquet"))) == 16
+    for folder in worker_folders.values():
+        assert not [p for p in Path(folder).rglob("*") if p.suffix in (".json", ".parquet", ".csv")]
 
 
 def test_an_interrupted_sweep_resumes_without_redoing_finished_episodes(grid_file, local_sweep, tmp_path):
@@ -87,14 +107,44 @@ def test_an_interrupted_sweep_resumes_without_redoing_finished_episodes(grid_fil
     pd.testing.assert_frame_equal(numbers(tmp_path), numbers(local_sweep))
 
 
-@pytest.mark.parametrize("text, named", [('controllers = ["magic"]\n', "controllers"),
-                                         ('seeds = {start = 0, count = 0}\n', "seeds.count"),
-                                         ('drivers = ["nope"]\n', "nope")])
-def test_a_bad_grid_exits_2_naming_the_key(text, named, tmp_path, capsys):
+SMALL = {"controllers": '["passive"]', "seeds": "[0]", "duration_s": "20.0"}
+"""A one-episode grid, which each bad grid below changes in one key."""
+
+
+@pytest.mark.parametrize("key, value, named", [
+    ("controllers", '["magic"]', "controllers"),
+    ("seeds", "{start = 0, count = 0}", "seeds.count"), ("seeds", "{start = 0, count = 1000000000}", "seeds.count"),
+    ("seeds", "{start = -1, count = 2}", "seeds.start"), ("seeds", "[-1]", "seeds"),
+    ("drivers", '["nope"]', "nope"), ("drivers", '["a\\"b"]', "drivers"),
+    ("drivers", '["../../outside.json"]', "outside.json"), ("drivers", '["persistent", "x/persistent.json"]', "drivers"),
+    ("variants", '[{name = "../../outside"}]', "name"), ("variants", '[{name = "a b"}]', "name"),
+    ("duration_s", "0.1", "duration_s = 0.1"),
+])
+def test_a_bad_grid_exits_2_with_one_line_naming_the_key(key, value, named, tmp_path, capsys):
     path = tmp_path / "g.toml"
-    path.write_text(text)
-    assert main(["sweep", str(path), "--out", str(tmp_path / "o")]) == 2
-    assert named in capsys.readouterr().err
+    path.write_text("".join(f"{k} = {v}\n" for k, v in {**SMALL, key: value}.items()))
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert named in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists() and not (tmp_path.parent / "outside").exists()
+
+
+@pytest.mark.parametrize("workers", ["0", "100000"])
+def test_a_sweep_with_workers_out_of_bounds_exits_2(grid_file, workers, tmp_path, capsys):
+    assert main(["sweep", str(grid_file), "--workers", workers, "--out", str(tmp_path)]) == 2
+    assert "--workers" in capsys.readouterr().err
+
+
+def test_a_driver_file_whose_path_holds_a_quote_reaches_the_scenario_intact(tmp_path):
+    folder = tmp_path / 'we"ird\\dir'
+    folder.mkdir()
+    (folder / "mine.json").write_text((Path(__file__).parents[1] / "data" / "profiles" / "persistent.json").read_text())
+    grid = tmp_path / "g.toml"
+    grid.write_text(f'controllers = ["passive"]\nseeds = [0]\nduration_s = 20.0\n'
+                    f'drivers = [{json.dumps(str(folder / "mine.json"))}]\n')
+    assert main(["sweep", str(grid), "--workers", "1", "--out", str(tmp_path / "o")]) == 0
+    summary = pd.read_csv(tmp_path / "o" / "summary.csv")
+    assert set(summary["scenario"]) == {"base:mine:paper-1"}
 
 
 def test_an_unreachable_scheduler_exits_2(grid_file, tmp_path, capsys):

@@ -1,0 +1,66 @@
+"""A signal on a study (reproduce, sweep) ends its pool workers with it: exit 128 + N, one line, no process left."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+psutil = pytest.importorskip("psutil")  # installed with Dask
+
+
+def pool_workers(parent: "psutil.Process") -> list:
+    """The parent's multiprocessing pool workers (not its resource tracker)."""
+    workers = []
+    for child in parent.children(recursive=True):
+        try:
+            if "spawn_main" in " ".join(child.cmdline()):
+                workers.append(child)
+        except psutil.Error:  # ended while we looked
+            pass
+    return workers
+
+
+@pytest.mark.parametrize("command, signum, status, group", [
+    ("reproduce", signal.SIGTERM, 143, False), ("sweep", signal.SIGTERM, 143, False),
+    ("reproduce", signal.SIGINT, 130, True),  # Ctrl-C in a terminal reaches the workers too
+])
+def test_a_signal_on_a_study_ends_its_pool_workers_and_exits_128_plus_its_number(command, signum, status, group,
+                                                                                tmp_path):
+    exe = Path(sys.executable).with_name("driverloop")
+    if command == "reproduce":
+        argv = ["reproduce", "--runs", "6", "--scenarios", "1", "--controllers", "smpc", "--duration", "100"]
+    else:
+        grid = tmp_path / "grid.toml"
+        grid.write_text('controllers = ["smpc"]\nseeds = {start = 0, count = 6}\nduration_s = 100.0\n')
+        argv = ["sweep", str(grid)]
+    process = subprocess.Popen([str(exe), *argv, "--workers", "2", "--out", str(tmp_path / "out")],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    parent = psutil.Process(process.pid)
+    children = []
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and len(pool_workers(parent)) < 2:
+            time.sleep(0.2)
+        time.sleep(2.0)  # the workers are importing or running their first episodes
+        children = parent.children(recursive=True)
+        assert len(pool_workers(parent)) == 2
+        if group:
+            os.killpg(process.pid, signum)
+        else:
+            process.send_signal(signum)
+        _, err = process.communicate(timeout=30)
+        assert process.returncode == status
+        word = "interrupted" if signum == signal.SIGINT else "terminated"
+        assert err.strip().splitlines() == [f"driverloop: {word} by {signal.Signals(signum).name}"]
+        _, alive = psutil.wait_procs(children, timeout=5)
+        assert alive == []
+    finally:
+        for p in [parent, *children]:
+            try:
+                p.kill()
+            except psutil.NoSuchProcess:
+                pass
