@@ -6,8 +6,8 @@ from the root. Three ways to choose the paths:
 
 * :meth:`ScenarioTree.sampled`: the paper's Algorithm 1. Draw ``n_max`` paths, keep
   those with probability >= ``p_th``, merge duplicates.
-* :meth:`ScenarioTree.most_probable`: the K most probable paths, exactly, by best-first
-  search (no sampling noise; the most probability for its size).
+* :meth:`ScenarioTree.most_probable`: the K most probable paths, exactly, by a k-best
+  Viterbi recursion (no sampling noise; the most probability for its size).
 * :meth:`ScenarioTree.monte_carlo`: ``n_max`` paths drawn from the chain, duplicates
   merged, each weighted by how often it was drawn: an unbiased sample of the expectation.
   Algorithm 1 instead weights the drawn paths by their probabilities once more, although
@@ -20,9 +20,7 @@ The MPC weighs the kept paths by :attr:`ScenarioTree.weights`: normalised probab
 or normalised draw counts for ``monte_carlo``.
 """
 
-import heapq
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +29,19 @@ from drivermodel.chain import MarkovChain
 from sim.validation import require
 
 TREE_METHODS = ("sampled", "most_probable", "monte_carlo", "full")
+
+MAX_HORIZON_STEPS = 200
+"""Longest tree (and MPC) horizon M, in steps.
+
+Measured on the paper's Q at M = 200 and the largest trees (:data:`MAX_TREE_PATHS`),
+each in about a second; ``sampled`` at M = 1000 and 10,000 draws already takes 6 s and
+0.43 GB.
+"""
+MAX_TREE_PATHS = 10_000
+"""Most paths a tree may draw (``n_max``) or keep (``k``); an SMPC plans with at most its
+largest capacity (64 by default) of them anyway."""
+FULL_TREE_PATHS = 2_000_000
+"""Most paths of a ``full`` tree (|W|^M)."""
 
 
 @dataclass(frozen=True)
@@ -56,9 +67,9 @@ class TreeConfig:
 
     def __post_init__(self):
         require(self.method in TREE_METHODS, "method", "one of " + ", ".join(TREE_METHODS), self.method)
-        require(self.n_max >= 1, "n_max", "an integer >= 1", self.n_max)
+        require(1 <= self.n_max <= MAX_TREE_PATHS, "n_max", f"an integer in 1..{MAX_TREE_PATHS}", self.n_max)
         require(0.0 <= self.p_th < 1.0, "p_th", "a number in [0, 1)", self.p_th)
-        require(self.k >= 1, "k", "an integer >= 1", self.k)
+        require(1 <= self.k <= MAX_TREE_PATHS, "k", f"an integer in 1..{MAX_TREE_PATHS}", self.k)
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,26 +141,38 @@ class ScenarioTree:
 
     @classmethod
     def most_probable(cls, chain: MarkovChain, root: int, horizon: int, k: int) -> "ScenarioTree":
-        """The ``k`` most probable paths, by best-first search on -log probability.
+        """The ``k`` most probable paths, exactly, by a k-best Viterbi recursion.
 
-        Extending a path never makes it more probable, so complete paths leave the
-        priority queue in decreasing order of probability.
+        The ``k`` most probable paths that are in bin ``s`` after ``t`` steps extend the
+        ``k`` most probable paths in some bin after ``t - 1`` steps: any other prefix
+        could be swapped for a more probable one with the same suffix. So keeping ``k``
+        prefixes per bin and step is exact, in time O(M |W|^2 k) and memory O(M |W| k)
+        whatever the chain. (A best-first search is exact too, but on a diffuse chain
+        it expands nearly every prefix: hours for the paper's Q at M = 50.)
+        Paths of probability zero are never kept, so fewer than ``k`` may come back.
         """
+        n = chain.size
         with np.errstate(divide="ignore"):
             cost = -np.log(chain.transition)
-        heap = [(0.0, (), root)]
-        found_paths, found_cost = [], []
-        while heap and len(found_paths) < k:
-            c, path, last = heapq.heappop(heap)
-            if len(path) == horizon:
-                found_paths.append(path)
-                found_cost.append(c)
-                continue
-            for nxt in range(chain.size):
-                if math.isfinite(cost[last, nxt]):
-                    heapq.heappush(heap, (c + cost[last, nxt], path + (nxt,), nxt))
-        return cls(root, np.array(found_paths, dtype=np.int64).reshape(-1, horizon),
-                   np.exp(-np.array(found_cost)), "most_probable")
+        best = np.full((n, k), np.inf)  # best[s, j]: cost of the j-th best prefix now in bin s
+        best[:, 0] = cost[root]
+        came_from = np.zeros((horizon, n, k), dtype=np.int64)  # flat index (bin * k + rank) of the prefix
+        for t in range(1, horizon):
+            candidates = (best[:, None, :] + cost[:, :, None]).transpose(1, 0, 2).reshape(n, n * k)
+            kept = np.argpartition(candidates, k - 1, axis=1)[:, :k]
+            kept = np.take_along_axis(kept, np.argsort(np.take_along_axis(candidates, kept, axis=1), axis=1,
+                                                       kind="stable"), axis=1)
+            best = np.take_along_axis(candidates, kept, axis=1)
+            came_from[t] = kept
+        final = best.reshape(-1)
+        chosen = np.argsort(final, kind="stable")[:k]
+        chosen = chosen[np.isfinite(final[chosen])]
+        paths = np.empty((chosen.size, horizon), dtype=np.int64)
+        flat = chosen
+        for t in range(horizon - 1, -1, -1):
+            paths[:, t] = flat // k
+            flat = came_from[t].reshape(-1)[flat]
+        return cls(root, paths, np.exp(-final[chosen]), "most_probable")
 
     @classmethod
     def full(cls, chain: MarkovChain, root: int, horizon: int) -> "ScenarioTree":

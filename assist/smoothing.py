@@ -13,8 +13,11 @@ The width ``sigma`` sets how much a driver's error costs near the kink (DESIGN 3
 """
 
 from dataclasses import dataclass
+from numbers import Real
 
 import casadi as ca
+
+from sim.validation import require
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,14 @@ class SmoothOps:
     zeta_width_mps2: float = 0.01
     standing_width_mps: float = 0.1
     floor_width: float = 0.02
+
+    def __post_init__(self):
+        # A width of 0 divides by zero in tanh(u / sigma): NaN everywhere in the optimiser.
+        # The problem builds its ops with a symbolic sigma (for continuation); only numbers are checked.
+        for name in ("zeta_width_mps2", "standing_width_mps", "floor_width"):
+            value = getattr(self, name)
+            if isinstance(value, Real):
+                require(value > 0, name, "a number > 0", value)
 
     def braking(self, speed_mps, applied_mps2):
         pedal = 0.5 * (1.0 - ca.tanh(applied_mps2 / self.zeta_width_mps2))

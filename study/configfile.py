@@ -19,9 +19,17 @@ from study.errors import InputError
 
 
 def read_toml(path: Path) -> dict:
-    """The parsed TOML file, or an :class:`InputError` naming the file and the problem."""
+    """The parsed TOML file, or an :class:`InputError` naming the file and the problem.
+
+    A file that starts with a UTF-8 byte-order mark is refused with that reason: TOML
+    readers (Python's ``tomllib`` among them) do not accept one, so such a file would work
+    here and fail elsewhere.
+    """
     try:
         with open(path, "rb") as handle:
+            if handle.read(3) == b"\xef\xbb\xbf":
+                raise InputError(f"{path}: starts with a byte-order mark; save it as UTF-8 without BOM")
+            handle.seek(0)
             return tomllib.load(handle)
     except FileNotFoundError:
         raise InputError(f"{path}: no such file") from None
@@ -31,6 +39,10 @@ def read_toml(path: Path) -> dict:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a UTF-8 text file") from None
+    except PermissionError:
+        raise InputError(f"{path}: cannot read the file (permission denied)") from None
+    except RecursionError:
+        raise InputError(f"{path}: not a configuration file (arrays or tables nested too deeply)") from None
 
 
 def build(cls: type, data: Any, source: str, key: str = "") -> Any:

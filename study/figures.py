@@ -10,6 +10,25 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 
+MAX_PANELS = 6
+"""Most vehicles a figure draws one panel (or column) each for."""
+MAX_LEGEND = 10
+"""Most vehicles a space-time figure names in its legend."""
+
+
+def shown_vehicles(vehicles) -> tuple[list, str]:
+    """The vehicles a per-vehicle figure draws, and a note saying which, if not all.
+
+    Up to :data:`MAX_PANELS` vehicles are all drawn; of more, that many evenly spaced
+    from the leader to the last (both included), so a figure of any fleet stays small.
+    """
+    vehicles = sorted(vehicles)
+    if len(vehicles) <= MAX_PANELS:
+        return vehicles, ""
+    picked = [vehicles[i] for i in sorted(set(np.linspace(0, len(vehicles) - 1, MAX_PANELS).round().astype(int)))]
+    return picked, f" (vehicles {', '.join(str(v) for v in picked)} of {len(vehicles)})"
+
+
 def saved(fig, path: Path) -> Path:
     """Lay out, write to ``path`` (PNG, 120 dpi) and close a figure."""
     fig.tight_layout()
@@ -32,21 +51,24 @@ def plot_space_time(trajectory: pd.DataFrame, lights: pd.DataFrame, path: Path, 
     """Position against time of every vehicle, with the red phases of the lights they meet."""
     fig, ax = plt.subplots(figsize=(9, 6))
     t_end = float(trajectory["time_s"].max())
+    named = trajectory["vehicle"].nunique() <= MAX_LEGEND
     for vehicle, rows in trajectory.groupby("vehicle"):
-        ax.plot(rows["time_s"], rows["position_m"], linewidth=1.4, label=f"vehicle {vehicle}", zorder=2)
+        ax.plot(rows["time_s"], rows["position_m"], linewidth=1.4 if named else 0.8,
+                label=f"vehicle {vehicle}" if named else None, zorder=2)
     draw_red_bars(ax, lights, t_end, (trajectory["position_m"].min(), trajectory["position_m"].max() + 50))
     ax.set_xlabel("time (s)")
     ax.set_ylabel("position (m)")
     ax.set_title(title)
     ax.set_xlim(0, t_end)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
+    if named:
+        ax.legend(loc="lower right")
     return saved(fig, path)
 
 
 def plot_speeds(trajectory: pd.DataFrame, path: Path, title: str) -> Path:
-    """Speed and Eq. 4 target speed against time, one panel per vehicle."""
-    vehicles = sorted(trajectory["vehicle"].unique())
+    """Speed and Eq. 4 target speed against time, one panel per vehicle (of at most :data:`MAX_PANELS`)."""
+    vehicles, note = shown_vehicles(trajectory["vehicle"].unique())
     fig, axes = plt.subplots(len(vehicles), 1, figsize=(9, 2.4 * len(vehicles) + 0.6), sharex=True, squeeze=False)
     for ax, vehicle in zip(axes[:, 0], vehicles):
         rows = trajectory[trajectory["vehicle"] == vehicle]
@@ -56,7 +78,7 @@ def plot_speeds(trajectory: pd.DataFrame, path: Path, title: str) -> Path:
         ax.set_ylabel(f"vehicle {vehicle}\nspeed (m/s)")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="upper right")
-    axes[0, 0].set_title(title)
+    axes[0, 0].set_title(title + note)
     axes[-1, 0].set_xlabel("time (s)")
     return saved(fig, path)
 
@@ -66,9 +88,12 @@ CONTROLLER_COLOURS = {"ideal": "tab:green", "passive": "tab:red", "smpc": "tab:b
 
 
 def plot_runs(summary: pd.DataFrame, scenario: str, controllers: tuple[str, ...], path: Path) -> Path:
-    """mpg of each run by controller, one panel per vehicle (the paper's 30-run figure)."""
+    """mpg of each run by controller, one panel per vehicle (of at most :data:`MAX_PANELS`).
+
+    The paper's 30-run figure.
+    """
     rows = summary[(summary["scenario"] == scenario) & summary["controller"].isin(controllers)]
-    vehicles = sorted(rows["vehicle"].unique())
+    vehicles, note = shown_vehicles(rows["vehicle"].unique())
     fig, axes = plt.subplots(1, len(vehicles), figsize=(4.2 * len(vehicles), 3.8), squeeze=False, sharey=True)
     for ax, vehicle in zip(axes[0], vehicles):
         for controller in controllers:
@@ -80,13 +105,14 @@ def plot_runs(summary: pd.DataFrame, scenario: str, controllers: tuple[str, ...]
         ax.grid(alpha=0.3)
     axes[0, 0].set_ylabel("mpg after the episode")
     axes[0, 0].legend()
-    fig.suptitle(f"{scenario}: mpg per run")
+    fig.suptitle(f"{scenario}: mpg per run{note}")
     return saved(fig, path)
 
 
 def plot_speed_comparison(trajectories: dict[str, pd.DataFrame], path: Path, title: str) -> Path:
-    """Speed profiles of several controllers on the same seed, one panel per vehicle (Figs. 4 and 5)."""
-    vehicles = sorted(next(iter(trajectories.values()))["vehicle"].unique())
+    """Speed profiles of several controllers on the same seed, one panel per vehicle (of at most
+    :data:`MAX_PANELS`; Figs. 4 and 5)."""
+    vehicles, note = shown_vehicles(next(iter(trajectories.values()))["vehicle"].unique())
     fig, axes = plt.subplots(len(vehicles), 1, figsize=(9, 2.4 * len(vehicles) + 0.6), sharex=True, squeeze=False)
     for ax, vehicle in zip(axes[:, 0], vehicles):
         for controller, trajectory in trajectories.items():
@@ -96,7 +122,7 @@ def plot_speed_comparison(trajectories: dict[str, pd.DataFrame], path: Path, tit
         ax.set_ylabel(f"vehicle {vehicle}\nspeed (m/s)")
         ax.grid(alpha=0.3)
     axes[0, 0].legend(loc="lower right", ncol=len(trajectories))
-    axes[0, 0].set_title(title)
+    axes[0, 0].set_title(title + note)
     axes[-1, 0].set_xlabel("time (s)")
     return saved(fig, path)
 

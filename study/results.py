@@ -1,15 +1,16 @@
 """Result files of headless episodes: trajectories (Parquet), summaries (JSON), lights (CSV)."""
 
 import dataclasses
-import json
 import math
 import platform
+from collections.abc import Callable
 from datetime import datetime, timezone
 from pathlib import Path
 
 import pandas as pd
 
 from sim import software_version
+from sim.files import write_json_atomically
 from sim.episode import EpisodeResult
 from study.scenario import Scenario
 
@@ -41,21 +42,38 @@ def episode_summary(result: EpisodeResult, scenario: Scenario, source: str) -> d
     }
 
 
-def write_episode(result: EpisodeResult, summary: dict, out: Path) -> dict[str, Path]:
-    """Write an episode's files into ``out``; returns their paths by kind."""
-    out.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "trajectory": out / "trajectory.parquet",
-        "summary": out / "summary.json",
-        "lights": out / "lights.csv",
-        "crossings": out / "crossings.csv",
-        "events": out / "events.csv",
-    }
-    result.trajectory.to_parquet(paths["trajectory"], index=False)
-    result.lights.to_csv(paths["lights"], index=False)
-    result.crossings.to_csv(paths["crossings"], index=False)
-    result.events.to_csv(paths["events"], index=False)
-    paths["summary"].write_text(json.dumps(summary, indent=2, allow_nan=False) + "\n")
+EPISODE_FILES = {"trajectory": "trajectory.parquet", "lights": "lights.csv", "crossings": "crossings.csv",
+                 "events": "events.csv", "summary": "summary.json"}
+"""The files of one episode by kind; ``summary.json`` is written last, so its presence means a whole result."""
+
+
+def write_episode(result: EpisodeResult, summary: dict, out: Path,
+                  figures: dict[str, Callable[[Path], object]] | None = None) -> dict[str, Path]:
+    """Write an episode's files into the existing folder ``out``; returns their paths by kind.
+
+    ``figures`` maps file names to functions that draw a figure into the path they are
+    given; they are drawn after the tables. ``summary.json`` is written last and atomically. If
+    anything fails or the run is interrupted on the way, the files written so far are
+    removed, so that ``out`` never holds a partial result.
+    """
+    paths = {kind: out / name for kind, name in EPISODE_FILES.items()}
+    written: list[Path] = []
+    try:
+        for kind, table in (("trajectory", result.trajectory), ("lights", result.lights),
+                            ("crossings", result.crossings), ("events", result.events)):
+            written.append(paths[kind])
+            if kind == "trajectory":
+                table.to_parquet(paths[kind], index=False)
+            else:
+                table.to_csv(paths[kind], index=False)
+        for name, draw in (figures or {}).items():
+            written.append(out / name)
+            draw(out / name)
+        write_json_atomically(paths["summary"], summary, indent=2, allow_nan=False)
+    except BaseException:
+        for path in written:
+            Path(path).unlink(missing_ok=True)
+        raise
     return paths
 
 

@@ -2,21 +2,27 @@
 
 import json
 import sys
-from pathlib import Path
 
 from tqdm import tqdm
 
 from drivermodel.synthetic import DRIVER_KINDS
 from study.episodes import run_scenario
-from study.figures import plot_space_time, plot_speeds
+from study.figures import MAX_PANELS, plot_space_time, plot_speeds
+from study.outputs import output_folder
 from study.results import episode_summary, vehicle_table, write_episode
-from study.scenario import CONTROLLER_NAMES, load_scenario, with_overrides
+from study.scenario import (CONTROLLER_NAMES, MAX_DURATION_S, MAX_VEHICLE_STEPS, MAX_VEHICLES, MIN_STEP_S,
+                            check_seed, load_scenario, with_overrides)
 from study.subcommand import add_subcommand
 
-EXAMPLES = """examples:
+EXAMPLES = f"""examples:
   driverloop simulate --scenario paper-1 --out results/paper-1
   driverloop simulate --scenario paper-2 --driver perfect --seed 7 --out results/ideal --json
+  driverloop simulate --scenario paper-1 --driver human --controller passive --out results/human
   driverloop simulate --scenario my-road.toml --vehicles 5 --duration 600 --out results/five
+
+limits (also for scenario files): duration <= {MAX_DURATION_S:g} s and a whole number of steps,
+step_s >= {MIN_STEP_S:g} s, at most {MAX_VEHICLES} vehicles and {MAX_VEHICLE_STEPS:,} vehicle-steps;
+speeds.png draws at most {MAX_PANELS} vehicles (evenly spaced, named in its title).
 """
 
 
@@ -28,24 +34,29 @@ def add_parser(subparsers) -> None:
     p.add_argument("--scenario", default="paper-1", help="paper-1, paper-2 or a scenario TOML file (default paper-1)")
     p.add_argument("--controller", choices=CONTROLLER_NAMES, help="override the scenario's controller")
     p.add_argument("--driver", choices=DRIVER_KINDS, help="override the scenario's driver")
-    p.add_argument("--vehicles", type=int, help="number of vehicles (default: the scenario's)")
-    p.add_argument("--duration", type=float, help="episode length in s (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (default 0)")
-    p.add_argument("--out", type=Path, required=True, help="results folder")
+    p.add_argument("--vehicles", type=int, help=f"number of vehicles, 1..{MAX_VEHICLES} (default: the scenario's)")
+    p.add_argument("--duration", type=float,
+                   help=f"episode length in s, at most {MAX_DURATION_S:g} and a multiple of the scenario's step "
+                        "(default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, help="episode seed, an integer >= 0 (default 0)")
+    p.add_argument("--out", required=True, help="results folder (created; refused if it holds a summary.json)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier result in --out")
     p.add_argument("--json", action="store_true", help="print the summary JSON on stdout and nothing else")
 
 
 def run(args) -> int:
+    check_seed(args.seed)
     scenario = with_overrides(load_scenario(args.scenario), controller=args.controller, driver=args.driver,
                               vehicles=args.vehicles, duration_s=args.duration)
+    out = output_folder(args.out, "--out", results=("summary.json",), overwrite=args.overwrite)
     with tqdm(total=scenario.world.steps, desc=f"{scenario.name} {scenario.controller.name}", unit="step",
               file=sys.stderr, disable=None, leave=False) as bar:
         result = run_scenario(scenario, args.seed, on_step=lambda k: bar.update(1))
     summary = episode_summary(result, scenario, args.scenario)
-    paths = write_episode(result, summary, args.out)
     title = f"{scenario.name}, {scenario.controller.name}, {scenario.driver.kind} driver, seed {args.seed}"
-    plot_space_time(result.trajectory, result.lights, args.out / "space_time.png", title)
-    plot_speeds(result.trajectory, args.out / "speeds.png", title)
+    figures = {"space_time.png": lambda path: plot_space_time(result.trajectory, result.lights, path, title),
+               "speeds.png": lambda path: plot_speeds(result.trajectory, path, title)}
+    write_episode(result, summary, out, figures)
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     else:
@@ -53,5 +64,5 @@ def run(args) -> int:
         print(vehicle_table(summary))
         print(f"mpg is fixed-time (after {scenario.world.duration_s:g} s); route_mpg and travel_time_s are to "
               f"light {scenario.world.route_light}.")
-        print(f"wrote {paths['trajectory'].parent}/: trajectory.parquet summary.json space_time.png speeds.png")
+        print(f"wrote {out}/: trajectory.parquet summary.json space_time.png speeds.png")
     return 0

@@ -4,9 +4,12 @@ import json
 
 import numpy as np
 
-from assist.scenario_tree import TREE_METHODS, ScenarioTree, TreeConfig
+from assist.scenario_tree import (FULL_TREE_PATHS, MAX_HORIZON_STEPS, MAX_TREE_PATHS, TREE_METHODS, ScenarioTree,
+                                  TreeConfig)
 from drivermodel.profile import ProfileError, load_profile
+from sim.validation import InvalidField
 from study.errors import InputError
+from study.scenario import check_seed
 from study.subcommand import add_subcommand
 
 EXAMPLES = """examples:
@@ -25,32 +28,41 @@ def add_parser(subparsers) -> None:
         examples=EXAMPLES, run=run)
     p.add_argument("--profile", required=True, help="profile name (e.g. paper-scenario-1) or JSON file")
     p.add_argument("--root", type=int, required=True, help="the last measured error bin (0-based)")
-    p.add_argument("--horizon", type=int, default=10, help="M, future steps per path (default 10)")
+    p.add_argument("--horizon", type=int, default=10,
+                   help=f"M, future steps per path, 1..{MAX_HORIZON_STEPS} (default 10); full: at most "
+                        f"{FULL_TREE_PATHS:,} paths")
     p.add_argument("--method", choices=TREE_METHODS, default="sampled",
                    help="sampled (the paper's Algorithm 1), most_probable, monte_carlo or full")
-    p.add_argument("--k", type=int, default=20, help="paths of most_probable (default 20)")
-    p.add_argument("--n-max", type=int, default=50, help="N_max of sampled (default 50)")
-    p.add_argument("--p-th", type=float, default=1e-4, help="p_th of sampled (default 1e-4)")
-    p.add_argument("--seed", type=int, default=0, help="seed of sampled (default 0)")
+    p.add_argument("--k", type=int, default=20, help=f"paths of most_probable, 1..{MAX_TREE_PATHS} (default 20)")
+    p.add_argument("--n-max", type=int, default=50,
+                   help=f"N_max of sampled and monte_carlo, 1..{MAX_TREE_PATHS} (default 50)")
+    p.add_argument("--p-th", type=float, default=1e-4, help="p_th of sampled, in [0, 1) (default 1e-4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of sampled and monte_carlo, >= 0 (default 0)")
     p.add_argument("--json", action="store_true", help="print the tree as JSON")
 
 
+TREE_FLAGS = {"n_max": "--n-max", "p_th": "--p-th", "k": "--k", "method": "--method"}
+
+
 def run(args) -> int:
+    check_seed(args.seed)
+    if not 1 <= args.horizon <= MAX_HORIZON_STEPS:
+        raise InputError(f"--horizon: expected an integer in 1..{MAX_HORIZON_STEPS}, got {args.horizon}")
+    try:
+        config = TreeConfig(method=args.method, n_max=args.n_max, p_th=args.p_th, k=args.k)
+    except InvalidField as exc:
+        raise InputError(f"{TREE_FLAGS[exc.field]}: expected {exc.expected}, got {exc.got!r}") from None
     try:
         profile = load_profile(args.profile)
     except ProfileError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(f"--profile {exc}") from None
     n = profile.bins.size
     if not 0 <= args.root < n:
         raise InputError(f"--root: expected a bin index in 0..{n - 1}, got {args.root}")
-    if args.horizon < 1:
-        raise InputError(f"--horizon: expected an integer >= 1, got {args.horizon}")
-    if args.method == "full" and n ** args.horizon > 2_000_000:
-        raise InputError(f"--horizon: a full tree of {n}^{args.horizon} paths is too large; use a smaller horizon")
-    if args.k < 1 or args.n_max < 1 or not 0 <= args.p_th < 1:
-        raise InputError("--k and --n-max: expected integers >= 1; --p-th: expected a number in [0, 1)")
+    if args.method == "full" and n ** args.horizon > FULL_TREE_PATHS:
+        raise InputError(f"--horizon: a full tree of {n}^{args.horizon} paths is more than {FULL_TREE_PATHS:,}; "
+                         "use a smaller horizon or another method")
     chain, values = profile.chain, profile.bins.values_mps2
-    config = TreeConfig(method=args.method, n_max=args.n_max, p_th=args.p_th, k=args.k)
     tree = ScenarioTree.build(config, chain, args.root, args.horizon, np.random.default_rng(args.seed))
     order = np.argsort(-tree.probabilities, kind="stable")
     weights = tree.weights
