@@ -14,6 +14,15 @@ from pathlib import Path
 from study.errors import InputError
 
 
+def _exists(path: Path, flag: str) -> bool:
+    """Whether ``path`` exists; a name the system cannot even look up is bad input."""
+    try:
+        return path.exists()
+    except OSError as exc:
+        shown = str(path) if len(str(path)) <= 80 else str(path)[:77] + "..."
+        raise InputError(f"{flag} {shown}: {exc.strerror or exc}") from None
+
+
 def _probe_writable(folder: Path, flag: str) -> None:
     try:
         with tempfile.TemporaryFile(dir=folder):
@@ -56,9 +65,9 @@ def output_folder(path: Path | str, flag: str, results: tuple[str, ...] = (), ov
     if str(path).strip() == "":
         raise InputError(f"{flag}: expected a folder, got an empty path")
     folder = Path(path)
-    if folder.exists() and not folder.is_dir():
+    if _exists(folder, flag) and not folder.is_dir():
         raise InputError(f"{flag} {folder}: is a file, expected a folder")
-    earlier = [name for name in results if (folder / name).exists()]
+    earlier = [name for name in results if _exists(folder / name, flag)]
     if earlier and not overwrite:
         raise InputError(f"{flag} {folder}: holds an earlier result ({earlier[0]}); "
                          "choose another folder or pass --overwrite")
@@ -83,7 +92,7 @@ def output_file(path: Path | str, flag: str, suffixes: tuple[str, ...], overwrit
     if str(path).strip() == "":
         raise InputError(f"{flag}: expected a file name, got an empty path")
     target = Path(path)
-    if target.is_dir():
+    if _exists(target, flag) and target.is_dir():
         raise InputError(f"{flag} {target}: is a folder, expected a file name ending in {' or '.join(suffixes)}")
     if target.suffix.lower() not in suffixes:
         raise InputError(f"{flag} {target}: expected a file name ending in {' or '.join(suffixes)}")

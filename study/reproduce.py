@@ -15,7 +15,7 @@ from study.executor import checked_workers, default_workers, run_all
 from study.figures import plot_runs, plot_space_time, plot_speed_comparison
 from study.outputs import output_folder
 from study.report import build_report
-from study.scenario import load_scenario, with_overrides
+from study.scenario import load_scenario, scenario_labels, with_overrides
 from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, run_episode_task
 
 MAX_RUNS = 10_000
@@ -83,7 +83,8 @@ def run(args) -> int:
     loaded = {name: load_scenario(name, tuple(args.settings)) for name in scenarios}
     resolved = {(name, c): with_overrides(loaded[name], controller=c, duration_s=args.duration)  # validate all
                 for name in scenarios for c in controllers}                                    # before running
-    tasks = [EpisodeTask(resolved[name, controller], seed, _label(args.label, loaded[name].name))
+    labels = scenario_labels(scenarios)  # two unnamed road.toml files get distinct labels
+    tasks = [EpisodeTask(resolved[name, controller], seed, _label(args.label, labels[name]))
              for name in scenarios for controller in controllers for seed in seeds]
     out = output_folder(args.out, "--out")  # "" is refused, not read as "."
     folder = EpisodeFolder(out)

@@ -40,7 +40,7 @@ from study.subcommand import add_subcommand
 from study.executor import checked_workers, default_workers, run_all
 from study.figures import plot_sweep
 from study.outputs import output_folder
-from study.scenario import load_scenario, with_overrides
+from study.scenario import load_scenario, scenario_labels, with_overrides
 from study.tasks import NAME_PATTERN, NAME_RULE, SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, \
     run_episode_task
 
@@ -134,16 +134,16 @@ class Grid:
         InputError
             If a cell's scenario, overrides, driver or duration is not valid.
         """
-        tasks = []
+        tasks, labels = [], scenario_labels(self.scenarios)  # two unnamed road.toml files get distinct labels
         for scenario, driver, variant in self.cells():
             settings = self.settings + variant.settings + ((f"driver.profile={toml_string(driver)}",) if driver else ())
             loaded = load_scenario(scenario, settings)
-            checked_name(loaded.name, f"scenario {scenario!r}: name")
+            checked_name(labels[scenario], f"scenario {scenario!r}: name")
             try:
                 loaded = with_overrides(loaded, duration_s=self.duration_s or None)
             except InputError as exc:
                 raise InputError(f"{source}: duration_s = {self.duration_s:g} for scenario {scenario}: {exc}") from None
-            label = f"{variant.name}:{driver_name(driver) if driver else 'own'}:{loaded.name}"  # names checked above
+            label = f"{variant.name}:{driver_name(driver) if driver else 'own'}:{labels[scenario]}"  # checked above
             for controller in self.controllers:
                 resolved = with_overrides(loaded, controller=controller)
                 tasks.extend(EpisodeTask(resolved, seed, label) for seed in self.seed_values())

@@ -10,7 +10,7 @@ import pytest
 from sim.params import VehicleParams
 from study.lab.calibration import (AxisCalibration, DeviceCalibration, calibrate_from_samples, load_calibrations,
                                    save_calibration)
-from study.lab.inputs import FrameInput, KeyboardInput, Pedals, ReplayInput, applied_control, pedals_for
+from study.lab.inputs import KeyboardInput, Pedals, applied_control, pedals_for
 from study.lab.protocol import Block, Protocol, load_protocol, participant_number, williams_order
 from study.lab.recorder import BEH_COLUMNS, RunRecorder, next_run_number, recover
 from study.cli import main
@@ -70,13 +70,6 @@ def test_the_keyboard_ramps_a_pedal_while_held_and_springs_it_back():
     assert value == pytest.approx(0.25)
 
 
-def test_replay_plays_back_recorded_pedals(tmp_path):
-    pd.DataFrame({"throttle": [0.1, 0.2, 0.3], "brake": [0.0, 0.0, 0.5]}).to_csv(tmp_path / "f.tsv", sep="\t")
-    replay = ReplayInput(tmp_path / "f.tsv")
-    frame = lambda k: FrameInput(k, k / 60, 1 / 60, 0, False, 0.0, 0.0)
-    assert replay.read(frame(1)) == Pedals(0.2, 0.0) and replay.read(frame(9)) == Pedals(0.3, 0.5)
-
-
 @pytest.mark.parametrize("n", [2, 3, 4, 5])
 def test_the_latin_square_balances_positions_and_carry_over(n):
     rows = [williams_order(n, r) for r in range(n if n % 2 == 0 else 2 * n)]
@@ -127,16 +120,18 @@ def test_recover_closes_an_interrupted_run_so_that_fit_reads_it(tmp_path):
     for k in range(200):
         rec.beh({"onset_s": 0.5 * k, "error_mps2": float(rng.uniform(-0.3, 0.3))})
     rec.sync()
+    for handle, _ in rec._files.values():  # the recorder dies: its files and the run's lock are let go
+        handle.close()
     beh = folder / "sub-P2_ses-1_task-ecodrive_run-1_beh.tsv"
     with open(beh, "a") as handle:  # a crash in the middle of a row
         handle.write("100.0\tb\t20")
-    assert [p.name for p in recover(folder)] == ["sub-P2_ses-1_task-ecodrive_run-1_beh.json"]
+    assert [p.name for p in recover(folder).recovered] == ["sub-P2_ses-1_task-ecodrive_run-1_beh.json"]
     sidecar = json.loads((folder / "sub-P2_ses-1_task-ecodrive_run-1_beh.json").read_text())
     assert sidecar["status"] == "aborted" and sidecar["beh_rows"] == 200
     table = pd.read_csv(beh, sep="\t")
     assert list(table.columns) == list(BEH_COLUMNS) and len(table) == 200
     events = pd.read_csv(folder / "sub-P2_ses-1_task-ecodrive_run-1_events.tsv", sep="\t")
     assert events["trial_type"].iloc[-1] == "aborted"
-    assert recover(folder) == []  # a closed run is left alone
+    assert recover(folder).recovered == ()  # a closed run is left alone
     assert main(["fit", str(tmp_path / "sub-P2"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o",
                  str(tmp_path / "p.json")]) == 0

@@ -16,6 +16,7 @@ import pytest
 from drivermodel.estimation import DirichletPrior, TransitionEstimator
 from drivermodel.profile import load_profile
 from study.cli import main
+from study.lab import session as lab_session
 from study.lab.hud import Hud
 from study.lab.live import BlockDrive, LiveSettings
 from study.lab.inputs import Pedals
@@ -71,13 +72,43 @@ def test_the_participants_profile_is_fitted_and_the_estimate_moves_towards_them(
     out, _ = session
     folder = out / "sub-P04" / "ses-1"
     profile = load_profile(folder / "sub-P04_ses-1_profile.json")
-    assert profile.driver_id == "P04" and profile.n_samples == 4 * 30
+    assert profile.driver_id == "P04" and profile.n_samples == 3 * 30  # the three experimental blocks
     last = runs(folder)[-1]
     truth = load_profile("over-correcting").chain.transition
     before, after = np.array(runs(folder)[0]["profile_before"]["Q"]), np.array(last["profile_after"]["Q"])
     tv = lambda q: 0.5 * np.abs(q - truth).sum(axis=1)[1:4].max()
     assert tv(after) < tv(before)
     assert main(["fit", str(out / "sub-P04"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o", str(out / "refit.json")]) == 0
+
+
+def within_block_transitions(beh_tsv: Path, n: int) -> np.ndarray:
+    """Transitions a -> b between consecutive steps of one block, counted from its step log."""
+    bins = pd.read_csv(beh_tsv, sep="\t")["error_bin"].dropna().astype(int).to_numpy()
+    counts = np.zeros((n, n))
+    np.add.at(counts, (bins[:-1], bins[1:]), 1.0)
+    return counts
+
+
+def test_the_estimator_counts_transitions_only_within_each_block(session):
+    out, _ = session
+    folder = out / "sub-P04" / "ses-1"
+    sidecars = runs(folder)
+    expected = np.zeros((5, 5))
+    for sidecar in sidecars:
+        beh = folder / f"sub-P04_ses-1_task-ecodrive_run-{sidecar['run']}_beh.tsv"
+        expected += within_block_transitions(beh, 5)
+        np.testing.assert_array_equal(sidecar["profile_after"]["counts"], expected)
+    for earlier, later in zip(sidecars, sidecars[1:]):
+        assert later["profile_before"]["counts"] == earlier["profile_after"]["counts"]
+
+
+def test_the_profile_is_fitted_from_this_sessions_advised_experimental_blocks_only(session):
+    out, _ = session
+    folder = out / "sub-P04" / "ses-1"
+    profile = load_profile(folder / "sub-P04_ses-1_profile.json")
+    assert profile.sources == [str(folder / f"sub-P04_ses-1_task-ecodrive_run-{r}_beh.tsv") for r in (2, 3, 4)]
+    counts = sum(within_block_transitions(Path(source), 5) for source in profile.sources)
+    np.testing.assert_array_equal(profile.counts, counts)
 
 
 def test_screenshots_of_the_hud_are_saved(session):
@@ -94,7 +125,9 @@ def test_a_second_session_run_never_overwrites_the_first(session):
     assert main(["session", "--participant", "P04", "--headless", "--synthetic", "human", "--duration", "2",
                  "--out", str(out)]) == 0
     assert {p.name: p.read_bytes() for p in folder.glob("*_run-1_*")} == before
-    assert len(runs(folder)) == 8 and (folder / "sub-P04_ses-1_profile-2.json").exists()
+    assert len(runs(folder)) == 8
+    second = load_profile(folder / "sub-P04_ses-1_profile-2.json")  # from this invocation's blocks only
+    assert second.sources == [str(folder / f"sub-P04_ses-1_task-ecodrive_run-{r}_beh.tsv") for r in (6, 7, 8)]
 
 
 class UnpluggedSource:
@@ -145,6 +178,40 @@ def test_losing_the_device_pauses_the_block_and_its_return_resumes_it(tmp_path, 
     paused = frames[frames["paused"] == 1]
     assert 50 <= len(paused) <= 70 and paused["onset_s"].nunique() == 1  # time stands still while unplugged
     assert result.status == "complete" and len(frames) - len(paused) == 3 * 60
+
+
+class EscAt:
+    """The session's own input source, with the participant pressing Esc at one frame."""
+
+    def __init__(self, source, frame: int):
+        self.source, self.at, self.name = source, frame, source.name
+
+    def read(self, frame):
+        if frame.frame == self.at:
+            pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE))
+        return self.source.read(frame)
+
+    def handle_event(self, event):
+        return self.source.handle_event(event)
+
+    def describe(self):
+        return self.source.describe()
+
+
+def test_a_participant_pressing_esc_ends_the_session_normally_with_the_run_marked_aborted(tmp_path, monkeypatch,
+                                                                                        capsys):
+    protocol = tmp_path / "no-advice.toml"
+    protocol.write_text('counterbalance = "fixed"\nlead_vehicle_gap_m = 0.0\n'
+                        '[practice]\nname = "practice"\ncondition = "none"\nduration_s = 3.0\n'
+                        '[[blocks]]\nname = "b"\ncondition = "none"\nduration_s = 3.0\n')
+    real = lab_session.make_source
+    monkeypatch.setattr(lab_session, "make_source", lambda *args: EscAt(real(*args), 60))
+    assert main(["session", "--participant", "P06", "--headless", "--synthetic", "human", "--protocol", str(protocol),
+                 "--out", str(tmp_path)]) == 0
+    sidecars = runs(tmp_path / "sub-P06" / "ses-1")
+    assert [(s["block"], s["status"], s["ended_by"]) for s in sidecars] == [("practice", "aborted", "participant")]
+    assert sidecars[0]["beh_rows"] == 2  # Esc one second (60 frames) into the block
+    assert "ended the session (Esc) in block practice" in capsys.readouterr().out
 
 
 def test_a_sigkill_loses_at_most_the_last_second_and_recover_makes_the_run_fitable(tmp_path):

@@ -102,3 +102,16 @@ def test_an_out_that_names_a_file_or_nothing_exits_2(out, tmp_path, monkeypatch,
     assert main([*ARGS, "--out", out]) == 2
     assert "--out" in capsys.readouterr().err
     assert [p.name for p in tmp_path.iterdir()] == ["taken"]
+
+
+def test_two_unnamed_scenario_files_of_one_file_name_keep_their_rows_apart(tmp_path):
+    for folder, spacing in (("a", 500.0), ("b", 400.0)):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "road.toml").write_text(f"[world.road]\nlight_spacing_m = {spacing}\n")
+    out = tmp_path / "out"
+    status = main(["reproduce", "--runs", "1", "--scenarios", f"{tmp_path}/a/road.toml,{tmp_path}/b/road.toml",
+                   "--controllers", "passive", "--duration", "20", "--workers", "1", "--out", str(out)])
+    assert status == 0
+    summary = pd.read_csv(out / "summary.csv")
+    assert summary["scenario"].nunique() == 2
+    assert len(list((out / "episodes").glob("*.json"))) == 2

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sim.files import write_json_atomically
 from sim.validation import InvalidField, require
 
 DEFAULT_FILE = Path.home() / ".config" / "driverloop" / "calibration.json"
@@ -64,20 +65,41 @@ class DeviceCalibration:
         return cls(AxisCalibration(**doc["throttle"]), AxisCalibration(**doc["brake"]), doc.get("deadzone", 0.05))
 
 
+class CalibrationError(ValueError):
+    """Samples that do not calibrate a device (a pedal that did not move); one line."""
+
+
+MIN_TRAVEL = 0.05
+"""The least change of a pedal's axis, between released and pressed, that counts as movement
+(raw axes run from -1 to 1)."""
+
+
 def calibrate_from_samples(released: np.ndarray, throttle_pressed: np.ndarray, brake_pressed: np.ndarray,
                            deadzone: float = 0.05) -> DeviceCalibration:
     """A calibration from raw axis samples (rows: samples, columns: axes) of the three poses.
 
     The throttle's axis is the one that moved most when the throttle was pressed, the
     brake's the one that moved most (other than the throttle's) when the brake was.
+
+    Raises
+    ------
+    CalibrationError
+        The device has fewer than two axes, or a pedal moved no axis by :data:`MIN_TRAVEL`.
     """
     rest = np.median(np.atleast_2d(released), axis=0)
     throttle = np.median(np.atleast_2d(throttle_pressed), axis=0)
     brake = np.median(np.atleast_2d(brake_pressed), axis=0)
+    if rest.size < 2 or throttle.shape != rest.shape or brake.shape != rest.shape:
+        raise CalibrationError(f"the device has {rest.size} axes; the throttle and the brake need two")
     t_axis = int(np.argmax(np.abs(throttle - rest)))
     moved = np.abs(brake - rest)
     moved[t_axis] = -1.0
     b_axis = int(np.argmax(moved))
+    for pedal, travel in (("throttle", abs(throttle[t_axis] - rest[t_axis])), ("brake", moved[b_axis])):
+        if not travel >= MIN_TRAVEL:
+            raise CalibrationError(f"the {pedal} did not move any axis (the largest change was {max(travel, 0):.3f}, "
+                                   f"at least {MIN_TRAVEL} is needed): press it fully while the samples are taken, "
+                                   "and calibrate again")
     return DeviceCalibration(AxisCalibration(t_axis, float(rest[t_axis]), float(throttle[t_axis])),
                              AxisCalibration(b_axis, float(rest[b_axis]), float(brake[b_axis])), deadzone)
 
@@ -94,9 +116,11 @@ def load_calibrations(path: Path) -> dict[str, DeviceCalibration]:
     if not path.exists():
         return {}
     try:
-        doc = json.loads(path.read_text())
+        doc = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
         raise ValueError(f"{path}: not JSON ({exc})") from None
+    except (OSError, UnicodeDecodeError, RecursionError) as exc:
+        raise ValueError(f"{path}: cannot read the calibration file ({type(exc).__name__})") from None
     if not isinstance(doc, dict):
         raise ValueError(f"{path}: expected an object of device GUIDs")
     out = {}
@@ -112,9 +136,15 @@ def load_calibrations(path: Path) -> dict[str, DeviceCalibration]:
 
 
 def save_calibration(path: Path, guid: str, calibration: DeviceCalibration) -> None:
-    """Store one device's calibration, keeping the others."""
+    """Store one device's calibration, keeping the others (the file is replaced atomically).
+
+    Raises
+    ------
+    ValueError
+        The existing file cannot be read (as :func:`load_calibrations`).
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    doc = json.loads(path.read_text()) if path.exists() else {}
+    doc = {g: c.to_json() for g, c in load_calibrations(path).items()}
     doc[guid] = calibration.to_json()
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json_atomically(path, doc, indent=2, allow_nan=False)

@@ -2,17 +2,20 @@
 
 import math
 import os
+import re
 from pathlib import Path
 
 import numpy as np
 import pygame
 
+from drivermodel.profile import ProfileError, load_profile
 from study.errors import InputError
+from study.outputs import output_folder
 from study.subcommand import add_subcommand
-from study.lab.calibration import DEFAULT_FILE, calibrate_from_samples, save_calibration
+from study.lab.calibration import DEFAULT_FILE, CalibrationError, calibrate_from_samples, save_calibration
 from study.lab.hud import Hud
 from study.lab.live import LiveSettings
-from study.lab.protocol import load_protocol
+from study.lab.protocol import MAX_BLOCK_S, load_protocol, participant_number, session_label
 from study.lab.recorder import recover
 from study.lab.session import SessionOptions, run_session
 
@@ -22,6 +25,14 @@ SESSION_EXAMPLES = """examples:
   driverloop session --participant P99 --headless --synthetic markov:over-correcting --duration 120 --out /tmp/ci
   driverloop session --participant P98 --headless --synthetic human --realtime --screenshot shots --out /tmp/ci
 """
+MIN_WINDOW, MAX_WINDOW = (640, 360), (7680, 4320)
+"""The smallest window the HUD lays out in, and the largest (8K), in pixels."""
+MAX_SPEED_NOISE_MPS = 5.0
+"""The noisiest speed sensor simulated (m/s); a real one is within a few tenths."""
+MIN_SCREENSHOT_EVERY_S = 0.1
+"""The shortest interval between screenshots (simulated s): six frames."""
+MAX_DEVICE = 63
+"""The highest joystick index."""
 
 
 def add_session_parser(subparsers) -> None:
@@ -30,49 +41,63 @@ def add_session_parser(subparsers) -> None:
         description="Run the protocol's blocks in the participant's counterbalanced order, record them in a "
                     "BIDS-style folder and write the participant's fitted profile.",
         examples=SESSION_EXAMPLES, run=run_session_command)
-    p.add_argument("--participant", required=True, help="participant id with a number, e.g. P07")
-    p.add_argument("--session", type=int, default=1, help="session number (default 1)")
+    p.add_argument("--participant", required=True,
+                   help="participant id: 1-64 ASCII letters and digits, with a number, e.g. P07")
+    p.add_argument("--session", type=int, default=1, help="session number, 1 to 999 (default 1)")
     p.add_argument("--protocol", help="protocol TOML (default: the shipped default protocol)")
     p.add_argument("--headless", action="store_true", help="no window: SDL dummy drivers (needs --synthetic)")
     p.add_argument("--synthetic", help="a synthetic driver at the pedals: markov:PROFILE or human")
     p.add_argument("--input", dest="input_kind", choices=("keyboard", "joystick"), default="keyboard")
     p.add_argument("--device", type=int, default=0, help="joystick index (default 0)")
     p.add_argument("--calibration", type=Path, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
-    p.add_argument("--duration", type=float, help="override every block's duration (s)")
+    p.add_argument("--duration", type=float, help="override every block's duration (s, at most 3600)")
     p.add_argument("--realtime", action="store_true", help="headless: pace frames in real time (default: fast)")
     p.add_argument("--screenshot", type=Path, help="save HUD screenshots (PNG) into this folder")
-    p.add_argument("--screenshot-every", type=float, default=20.0, help="simulated seconds between screenshots")
-    p.add_argument("--window", default="1280x720", help="window size WxH (default 1280x720)")
+    p.add_argument("--screenshot-every", type=float, default=20.0,
+                   help="simulated seconds between screenshots, 0.1 to 3600 (default 20)")
+    p.add_argument("--window", default="1280x720", help="window size WxH, 640x360 to 7680x4320 (default 1280x720)")
     p.add_argument("--fullscreen", action="store_true")
     p.add_argument("--speed-noise", type=float, default=0.0,
-                   help="noise of the simulated speed sensor (m/s); > 0 measures the error with the Kalman filter")
+                   help="noise of the simulated speed sensor (m/s, at most 5); > 0 measures the error with the "
+                        "Kalman filter")
     p.add_argument("--out", type=Path, required=True, help="root folder of the recordings")
 
 
 def run_session_command(args) -> int:
+    participant_number(args.participant)  # a BIDS label with a number, or exit 2
+    session_label(args.session)
     if args.headless and not args.synthetic:
         raise InputError("--headless: needs --synthetic markov:PROFILE or human (nobody is at the pedals)")
     if args.synthetic and not (args.synthetic == "human" or args.synthetic.startswith("markov:")):
         raise InputError(f"--synthetic {args.synthetic!r}: expected markov:PROFILE or human")
-    if args.duration is not None and not args.duration > 0:
-        raise InputError(f"--duration: expected a number > 0, got {args.duration}")
-    if args.session < 1:
-        raise InputError(f"--session: expected an integer >= 1, got {args.session}")
-    if not args.speed_noise >= 0:
-        raise InputError(f"--speed-noise: expected a number >= 0, got {args.speed_noise}")
-    try:
-        width, height = (int(x) for x in args.window.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--window {args.window!r}: expected WxH, e.g. 1280x720") from None
+    if args.synthetic and args.synthetic.startswith("markov:"):
+        try:
+            load_profile(args.synthetic.partition(":")[2])
+        except ProfileError as exc:
+            raise InputError(f"--synthetic {args.synthetic}: {exc}") from None
+    if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
+        raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
+    if not 0 <= args.speed_noise <= MAX_SPEED_NOISE_MPS:
+        raise InputError(f"--speed-noise: expected a number in [0, {MAX_SPEED_NOISE_MPS:g}] (m/s), "
+                         f"got {args.speed_noise}")
+    if not MIN_SCREENSHOT_EVERY_S <= args.screenshot_every <= MAX_BLOCK_S:
+        raise InputError(f"--screenshot-every: expected a number of seconds in [{MIN_SCREENSHOT_EVERY_S:g}, "
+                         f"{MAX_BLOCK_S:g}], got {args.screenshot_every}")
+    if not 0 <= args.device <= MAX_DEVICE:
+        raise InputError(f"--device: expected a joystick index from 0 to {MAX_DEVICE}, got {args.device}")
+    width, height = window_size(args.window)
     if not args.headless and not os.environ.get("DISPLAY") and os.environ.get("SDL_VIDEODRIVER") != "dummy":
         raise InputError("no display: run with --headless --synthetic ..., or under a display (or Xvfb)")
     protocol = load_protocol(args.protocol)
+    out = output_folder(args.out, "--out")
+    if args.screenshot is not None:
+        output_folder(args.screenshot, "--screenshot")
     live = LiveSettings(realtime=args.realtime or not args.headless, speed_noise_mps=args.speed_noise,
                         screenshot_dir=args.screenshot, screenshot_every_s=args.screenshot_every,
                         population_profile=protocol.population_profile,
                         planner_settings=protocol.planner_settings)
     result = run_session(SessionOptions(
-        participant=args.participant, session=args.session, out=args.out, protocol=protocol,
+        participant=args.participant, session=args.session, out=out, protocol=protocol,
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,
         input_kind=args.input_kind, device=args.device, calibration_file=args.calibration,
         duration_s=args.duration, live=live, window=(width, height), fullscreen=args.fullscreen))
@@ -87,14 +112,28 @@ def run_session_command(args) -> int:
               f"{b.late_solves:>5} {b.dropped_frames:>8} {b.frame_ms_p99:>7.1f}")
     if result.profile_path is not None:
         print(f"fitted profile: {result.profile_path}")
-    return 0 if all(b.status == "complete" for b in result.blocks) else 1
+    if result.ended_early is not None:
+        print(f"the participant ended the session (Esc) {result.ended_early}"
+              + ("; its run is marked aborted" if not result.ended_early.startswith("after") else ""))
+    return 0
+
+
+def window_size(text: str) -> tuple[int, int]:
+    """``WxH`` as (width, height) in pixels, each within the bounds a HUD can be drawn in."""
+    match = re.fullmatch(r"([0-9]{1,5})[xX]([0-9]{1,5})", text.strip())
+    width, height = (int(match[1]), int(match[2])) if match else (0, 0)
+    if not (MIN_WINDOW[0] <= width <= MAX_WINDOW[0] and MIN_WINDOW[1] <= height <= MAX_WINDOW[1]):
+        raise InputError(f"--window {text!r}: expected WxH from {MIN_WINDOW[0]}x{MIN_WINDOW[1]} to "
+                         f"{MAX_WINDOW[0]}x{MAX_WINDOW[1]} pixels, e.g. 1280x720")
+    return width, height
 
 
 def add_recover_parser(subparsers) -> None:
     p = add_subcommand(
         subparsers, "recover", help="close runs that a crash left unfinished, marked aborted",
         description="Drop the partial last line of each file of an interrupted run and mark its sidecar "
-                    "'aborted', so that driverloop fit can read it.",
+                    "'aborted', so that driverloop fit can read it. A run still being recorded (its "
+                    "recorder holds the run's lock) is skipped and left untouched.",
         examples="examples:\n  driverloop recover lab-data/sub-P07/ses-1\n", run=run_recover)
     p.add_argument("path", type=Path, help="a session folder (or any folder above it), or one run's file")
 
@@ -102,10 +141,12 @@ def add_recover_parser(subparsers) -> None:
 def run_recover(args) -> int:
     if not args.path.exists():
         raise InputError(f"{args.path}: no such file or folder")
-    changed = recover(args.path)
-    for sidecar in changed:
+    result = recover(args.path)
+    for sidecar in result.recovered:
         print(f"recovered {sidecar} (aborted)")
-    if not changed:
+    for run in result.live:
+        print(f"skipped live run {run.sidecar} (still being recorded by {run.recorded_by()})")
+    if not result.recovered and not result.live:
         print(f"{args.path}: no unfinished runs")
     return 0
 
@@ -122,26 +163,39 @@ def add_calibrate_parser(subparsers) -> None:
 
 
 def run_calibrate(args) -> int:
+    if not 0 <= args.deadzone < 0.5:
+        raise InputError(f"--deadzone: expected a share of pedal travel in [0, 0.5), got {args.deadzone}")
+    if not 0 <= args.device <= MAX_DEVICE:
+        raise InputError(f"--device: expected a joystick index from 0 to {MAX_DEVICE}, got {args.device}")
     pygame.init()
     pygame.joystick.init()
     if pygame.joystick.get_count() <= args.device:
         raise InputError(f"--device {args.device}: {pygame.joystick.get_count()} joystick(s) connected")
     joystick = pygame.joystick.Joystick(args.device)
+    name, guid = joystick.get_name(), joystick.get_guid()
     hud = Hud((900, 500))
     poses = {}
-    for pose, words in (("released", "Release every pedal"), ("throttle", "Press the THROTTLE fully and hold it"),
-                        ("brake", "Press the BRAKE fully and hold it")):
-        samples = _sample_pose(hud, joystick, words)
-        if samples is None:
-            pygame.quit()
-            print("calibration cancelled")
-            return 1
-        poses[pose] = samples
-    calibration = calibrate_from_samples(np.array(poses["released"]), np.array(poses["throttle"]),
-                                         np.array(poses["brake"]), args.deadzone)
-    save_calibration(args.calibration, joystick.get_guid(), calibration)
-    pygame.quit()
-    print(f"calibrated {joystick.get_name()} ({joystick.get_guid()}): throttle axis {calibration.throttle.axis}, "
+    try:
+        for pose, words in (("released", "Release every pedal"),
+                            ("throttle", "Press the THROTTLE fully and hold it"),
+                            ("brake", "Press the BRAKE fully and hold it")):
+            samples = _sample_pose(hud, joystick, words)
+            if samples is None:
+                print("calibration cancelled")
+                return 1
+            poses[pose] = samples
+    finally:
+        pygame.quit()
+    try:
+        calibration = calibrate_from_samples(np.array(poses["released"]), np.array(poses["throttle"]),
+                                             np.array(poses["brake"]), args.deadzone)
+    except CalibrationError as exc:
+        raise InputError(f"calibrating {name}: {exc}") from None
+    try:
+        save_calibration(args.calibration, guid, calibration)
+    except ValueError as exc:
+        raise InputError(f"--calibration {exc}") from None
+    print(f"calibrated {name} ({guid}): throttle axis {calibration.throttle.axis}, "
           f"brake axis {calibration.brake.axis}; wrote {args.calibration}")
     return 0
 

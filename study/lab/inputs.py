@@ -1,4 +1,4 @@
-"""Input sources behind one interface: keyboard, joystick/wheel/pedals, synthetic, replay.
+"""Input sources behind one interface: keyboard, joystick/wheel/pedals, synthetic.
 
 Every source gives pedal positions, throttle and brake in [0, 1], once per frame; the
 vehicle's applied control is ``throttle * u_max + brake * u_min`` (:func:`applied_control`).
@@ -6,11 +6,9 @@ A source that loses its device returns ``None`` (the session pauses) until it re
 """
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-import pandas as pd
 import pygame
 
 from sim.params import VehicleParams
@@ -155,25 +153,3 @@ class SyntheticInput:
 
     def describe(self) -> dict:
         return {"device": "synthetic", "driver": self.label}
-
-
-class ReplayInput:
-    """Pedals replayed from a recorded ``_frames.tsv`` (the last frame holds after the end)."""
-
-    name = "replay"
-
-    def __init__(self, frames_tsv: Path):
-        table = pd.read_csv(frames_tsv, sep="\t")
-        self.path = Path(frames_tsv)
-        self.throttle = table["throttle"].to_numpy(dtype=float)
-        self.brake = table["brake"].to_numpy(dtype=float)
-
-    def read(self, frame: FrameInput) -> Pedals:
-        i = min(frame.frame, len(self.throttle) - 1)
-        return Pedals(float(self.throttle[i]), float(self.brake[i]))
-
-    def handle_event(self, event) -> str | None:
-        return None
-
-    def describe(self) -> dict:
-        return {"device": "replay", "frames": str(self.path)}

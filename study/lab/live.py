@@ -153,13 +153,6 @@ class BlockDrive:
                            spat=light.spat(t) if light is not None else None, predecessor=lead,
                            last_error_mps2=last_error)
 
-    def _request(self, step: int, t: float, u: float, last_error: float | None) -> None:
-        """Ask for the plan of ``step``, from the state predicted at its start ``t``."""
-        s, v = vehicle_step(self.s, self.v, u, self.step_s, self.vp, SCALAR)
-        personal = self.block.condition == "personalised"
-        self.planner.submit(self._observation(step, t, s, v, last_error),
-                            self.estimator.transition if personal else None)
-
     # -- the loop ----------------------------------------------------------------------
     def run(self, should_stop) -> BlockResult:
         """Drive the block; ``should_stop()`` is polled for a quit request."""

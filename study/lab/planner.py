@@ -5,21 +5,37 @@ separate process does not. The session sends, during control step k, an observat
 the state predicted for step k + 1 (and, when personalising, the current Q-hat); the
 planner answers with the advice. The HUD polls the answer; if it is not there when step
 k + 1 begins, the session uses the shifted previous plan and logs a late solve.
+
+The planner process belongs to the session: it ignores Ctrl-C (the session ends it), an
+error inside it is sent back and raised in the session as :class:`PlannerError`, and it
+exits quietly when the session is gone.
 """
 
 import multiprocessing
+import os
+import signal
+import threading
+import traceback
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from assist.mpc_controller import ProblemLibrary
 from drivermodel.chain import MarkovChain
+from drivermodel.profile import ProfileError, load_profile
 from drivermodel.synthetic import PerfectDriver
 from sim.messages import Advice, Observation
 from study.episodes import build_controllers
+from study.errors import InputError
 from study.scenario import load_scenario, with_overrides
 
 CONTROLLER_OF = {"passive": "passive", "personalised": "smpc", "paper-smpc": "smpc"}
+PAPER_PROFILES = ("paper-scenario-1", "paper-scenario-2")
+"""The paper's chain (its Q, Eq. 8) on the bins W of each of its two scenarios."""
+
+
+class PlannerError(RuntimeError):
+    """The planner process failed; the message is the failure's last line inside it."""
 
 
 @dataclass(frozen=True)
@@ -33,7 +49,8 @@ class PlannerSpec:
     condition : str
         ``passive``, ``personalised`` or ``paper-smpc``.
     model_profile : str
-        The driver model the SMPC starts from (the population profile).
+        The population profile: the personalised SMPC starts from it; the ``paper-smpc``
+        plans with the paper's chain on its bins (:func:`planning_profile`).
     seed : int
         Seeds the SMPC's tree sampling.
     settings : tuple of str
@@ -47,12 +64,45 @@ class PlannerSpec:
     settings: tuple[str, ...] = ()
 
 
+def planning_profile(condition: str, population_profile: str) -> str:
+    """The profile a condition plans with.
+
+    ``paper-smpc`` plans with the paper's chain, on the bins in which the session measures
+    errors (the population profile's): the shipped paper profile with those bins.
+    ``passive`` and ``personalised`` plan with the population profile (the personalised
+    SMPC then replaces its chain by the participant's estimate, step by step).
+
+    Raises
+    ------
+    InputError
+        The population profile cannot be read, or (for ``paper-smpc``) its bins are none
+        of the paper's.
+    """
+    if condition != "paper-smpc":
+        return population_profile
+    try:
+        bins = load_profile(population_profile).bins
+        for name in PAPER_PROFILES:
+            paper = load_profile(name).bins
+            if paper.size == bins.size and np.allclose(paper.values_mps2, bins.values_mps2):
+                return name
+    except ProfileError as exc:
+        raise InputError(str(exc)) from None
+    raise InputError(f"population_profile {population_profile}: its bins {bins.values_mps2.tolist()} are none of "
+                     f"the paper's ({', '.join(PAPER_PROFILES)}), so paper-smpc cannot plan with the paper's chain")
+
+
+def planner_scenario(spec: PlannerSpec):
+    """The one-vehicle scenario the planner of a lab condition plans with (raises InputError)."""
+    scenario = load_scenario(spec.scenario, spec.settings)
+    scenario = replace(scenario, controller=replace(scenario.controller,
+                                                    profile=planning_profile(spec.condition, spec.model_profile)))
+    return with_overrides(scenario, controller=CONTROLLER_OF[spec.condition], vehicles=1)
+
+
 def build_controller(spec: PlannerSpec):
     """The one-vehicle MPC controller of a lab condition (built inside the planner process)."""
-    scenario = with_overrides(load_scenario(spec.scenario, spec.settings), controller=CONTROLLER_OF[spec.condition],
-                              vehicles=1)
-    scenario = replace(scenario, controller=replace(scenario.controller, profile=spec.model_profile))
-    return build_controllers(scenario, [PerfectDriver()], spec.seed)[0]
+    return build_controllers(planner_scenario(spec), [PerfectDriver()], spec.seed)[0]
 
 
 def warm_up(controller, observation: Observation) -> None:
@@ -70,42 +120,72 @@ def warm_up(controller, observation: Observation) -> None:
 
 
 def _serve(connection) -> None:
-    """The planner process: ``configure`` builds a block's controller, ``plan`` advises."""
+    """The planner process: ``configure`` builds a block's controller, ``plan`` advises.
+
+    Ctrl-C is the session's to handle, so it is ignored here; a failure is sent back as
+    ``("error", line)``; the session's end (a closed or broken pipe) ends the process quietly.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     controller = None
-    while True:
-        message = connection.recv()
-        if message is None:
-            return
-        kind, payload, extra = message
-        if kind == "configure":
-            controller = build_controller(payload)
-            warm_up(controller, extra)
-            connection.send("ready")
-            continue
-        if extra is not None and hasattr(controller.error_model, "update_chain"):
-            controller.error_model.update_chain(MarkovChain(np.asarray(extra)))
-        connection.send(controller.advise(payload))
+    try:
+        while True:
+            message = connection.recv()
+            if message is None:
+                return
+            kind, payload, extra = message
+            try:
+                if kind == "configure":
+                    controller = build_controller(payload)
+                    warm_up(controller, extra)
+                    answer = "ready"
+                else:
+                    if extra is not None and hasattr(controller.error_model, "update_chain"):
+                        controller.error_model.update_chain(MarkovChain(np.asarray(extra)))
+                    answer = controller.advise(payload)
+            except Exception as exc:
+                if os.environ.get("DRIVERLOOP_DEBUG"):
+                    traceback.print_exc()
+                answer = ("error", traceback.format_exception_only(type(exc), exc)[-1].strip())
+            connection.send(answer)
+    except (EOFError, ConnectionResetError, BrokenPipeError):
+        return  # the session is gone
 
 
 class PlannerProcess:
     """A planner process for a whole session: :meth:`configure` it for each block, then
     :meth:`submit` observations and :meth:`poll` or :meth:`wait` for the advice.
 
-    Problems built (and compiled) for one block are kept for the next.
+    Problems built (and compiled) for one block are kept for the next. A failure inside
+    the process is raised here as :class:`PlannerError`.
     """
 
     def __init__(self):
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
         self._process = context.Process(target=_serve, args=(child,), daemon=True)
-        self._process.start()
+        # The child starts with Ctrl-C ignored (an ignored signal stays ignored across exec), so
+        # that a Ctrl-C to the whole process group, even while it imports, reaches only the session.
+        main_thread = threading.current_thread() is threading.main_thread()  # where signals can be set
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+        try:
+            self._process.start()
+        finally:
+            if main_thread:
+                signal.signal(signal.SIGINT, previous)
+        child.close()
         self.pending, self._asked_step, self.answered_step = False, None, None
+
+    @property
+    def pid(self) -> int:
+        return self._process.pid
 
     def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0) -> None:
         """Build the block's controller (and its problems, from ``first``) and wait until it is ready."""
         self._connection.send(("configure", spec, first))
-        if not (self._connection.poll(timeout_s) and self._connection.recv() == "ready"):
-            raise RuntimeError("the planner did not get ready")
+        if not self._connection.poll(timeout_s):
+            raise PlannerError(f"the planner did not get ready within {timeout_s:g} s")
+        if self._receive() != "ready":
+            raise PlannerError("the planner answered out of turn")
         self.pending = False
 
     def submit(self, observation: Observation, transition: np.ndarray | None = None) -> None:
@@ -121,21 +201,34 @@ class PlannerProcess:
         """Block until the answer arrives (or ``timeout_s`` passes)."""
         if self.pending and self._connection.poll(timeout_s):
             self.pending, self.answered_step = False, self._asked_step
-            return self._connection.recv()
+            return self._receive()
         return None
+
+    def _receive(self):
+        try:
+            answer = self._connection.recv()
+        except (EOFError, ConnectionResetError):
+            raise PlannerError(f"the planner process ended unexpectedly (exit code {self._process.exitcode})") \
+                from None
+        if isinstance(answer, tuple) and len(answer) == 2 and answer[0] == "error":
+            raise PlannerError(f"the planner failed: {answer[1]}")
+        return answer
 
     def finish_block(self) -> None:
         """Collect any answer still on its way, so the next block starts clean."""
         if self.pending and self._connection.poll(30.0):
-            self._connection.recv()
+            self._receive()
         self.pending = False
 
     def close(self) -> None:
+        """End the process: ask it to stop, and terminate it if it does not within 5 s
+        (it may be in the middle of a solve or a compilation)."""
         try:
-            self.finish_block()
             self._connection.send(None)
         except (BrokenPipeError, EOFError, OSError):
             pass
         self._process.join(timeout=5.0)
         if self._process.is_alive():
             self._process.terminate()
+            self._process.join(timeout=5.0)
+        self._connection.close()

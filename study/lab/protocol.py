@@ -13,11 +13,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from driverloop_data import resource
+from drivermodel.profile import ProfileError, load_profile
 from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
+from study.lab.planner import PlannerSpec, planner_scenario
+from study.scenario import load_scenario
 
 CONDITIONS = ("none", "passive", "personalised", "paper-smpc")
+MAX_BLOCK_S = 3600.0
+"""The longest block (s): an hour of driving, longer than any session a participant can give."""
+MAX_BLOCK_DISTANCE_M = 200_000.0
+"""The longest block by distance (m): more than an hour at the vehicle's top speed."""
+LABEL = re.compile(r"[A-Za-z0-9]{1,64}")
+"""A BIDS label: ASCII letters and digits only, here at most 64 of them."""
+MAX_SESSION = 999
+"""The highest session number."""
 
 
 @dataclass(frozen=True)
@@ -51,8 +62,11 @@ class Block:
 
     def __post_init__(self):
         require(self.condition in CONDITIONS, "condition", "one of " + ", ".join(CONDITIONS), self.condition)
-        require(self.duration_s > 0, "duration_s", "a number > 0", self.duration_s)
-        require(self.distance_m >= 0, "distance_m", "a number >= 0", self.distance_m)
+        require(self.seed >= 0, "seed", "an integer >= 0", self.seed)
+        require(0 < self.duration_s <= MAX_BLOCK_S, "duration_s", f"a number in (0, {MAX_BLOCK_S:g}] (s)",
+                self.duration_s)
+        require(0 <= self.distance_m <= MAX_BLOCK_DISTANCE_M, "distance_m",
+                f"a number in [0, {MAX_BLOCK_DISTANCE_M:g}] (m)", self.distance_m)
 
 
 @dataclass(frozen=True)
@@ -122,9 +136,30 @@ def williams_order(n: int, row: int) -> list[int]:
     return order[::-1] if n % 2 == 1 and (row // n) % 2 == 1 else order
 
 
+def participant_label(participant: str) -> str:
+    """``participant`` if it is a BIDS label (``sub-<label>`` names a folder), else InputError.
+
+    A label is ASCII letters and digits only (BIDS), here at most 64: no separators, dots,
+    spaces or control characters can reach a path, and no other script's digits can be
+    read as the participant's number.
+    """
+    if not LABEL.fullmatch(participant):
+        shown = participant if len(participant) <= 40 else participant[:40] + "..."
+        raise InputError(f"--participant {shown!r}: expected a BIDS label of 1 to 64 ASCII letters and digits "
+                         "with a number, e.g. P07")
+    return participant
+
+
+def session_label(session: int) -> int:
+    """``session`` if it is a session number from 1 to :data:`MAX_SESSION`, else InputError."""
+    if not 1 <= session <= MAX_SESSION:
+        raise InputError(f"--session: expected an integer from 1 to {MAX_SESSION}, got {session}")
+    return session
+
+
 def participant_number(participant: str) -> int:
     """The number in a participant id (``P07`` is 7), which picks the counterbalancing group."""
-    digits = re.findall(r"\d+", participant)
+    digits = re.findall(r"[0-9]+", participant_label(participant))
     if not digits:
         raise InputError(f"--participant {participant!r}: expected an id with a number (e.g. P07), "
                          "which picks the block order")
@@ -132,6 +167,38 @@ def participant_number(participant: str) -> int:
 
 
 def load_protocol(name_or_path: str | None) -> Protocol:
-    """The shipped default protocol, or one read from TOML."""
+    """The shipped default protocol, or one read from TOML, checked whole (:func:`check_protocol`)."""
     path = Path(str(resource("protocols/default.toml"))) if name_or_path in (None, "default") else Path(name_or_path)
-    return build(Protocol, read_toml(path), str(path))
+    return check_protocol(build(Protocol, read_toml(path), str(path)), str(path))
+
+
+def check_protocol(protocol: Protocol, source: str) -> Protocol:
+    """``protocol`` if every block of it can be driven, else InputError naming ``source`` and the key.
+
+    Checked before anything is recorded: the population profile reads, and every block's
+    scenario loads and builds its condition's planner with the planner settings applied
+    (the fields themselves, seeds and durations, are checked as the protocol is read).
+    """
+    try:
+        load_profile(protocol.population_profile)
+    except ProfileError as exc:
+        raise InputError(f"{source}: population_profile: {exc}") from None
+    for key, block in (("practice", protocol.practice),
+                       *((f"blocks[{i}]", b) for i, b in enumerate(protocol.blocks))):
+        try:
+            load_scenario(block.scenario)
+        except InputError as exc:
+            raise InputError(f"{source}: {key}.scenario: {exc}") from None
+        if block.condition == "none":
+            continue
+        for i, setting in enumerate(protocol.planner_settings):
+            try:
+                load_scenario(block.scenario, (setting,))
+            except InputError as exc:
+                raise InputError(f"{source}: planner_settings[{i}]: {exc}") from None
+        try:
+            planner_scenario(PlannerSpec(block.scenario, block.condition, protocol.population_profile, block.seed,
+                                         protocol.planner_settings))
+        except InputError as exc:
+            raise InputError(f"{source}: {key}.condition {block.condition}: {exc}") from None
+    return protocol

@@ -2,9 +2,10 @@
 
 For each block: the instruction screen (while the planner builds its problems), the
 block itself, and its end-of-block summary. One online estimator of the participant's
-chain runs through the whole session, starting from the protocol's population prior;
-the personalised SMPC plans with its current estimate. At the end the participant's
-fitted profile is written beside the runs.
+chain runs through the whole session, starting from the protocol's population prior and
+counting transitions within each block (never across a block's start); the personalised
+SMPC plans with its current estimate. At the end the participant's profile, fitted from
+this session's advised experimental blocks, is written beside the runs.
 """
 
 import math
@@ -21,7 +22,7 @@ from drivermodel.human import HumanDriver, HumanDriverConfig
 from drivermodel.profile import ProfileError, load_profile, save_profile
 from drivermodel.synthetic import MarkovDriver
 from sim import software_version
-from study.errors import InputError
+from study.errors import InputError, Terminated
 from study.lab.calibration import load_calibrations
 from study.lab.hud import Hud
 from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
@@ -79,14 +80,37 @@ class SessionOptions:
 
 @dataclass(frozen=True)
 class SessionResult:
+    """What a session produced.
+
+    Attributes
+    ----------
+    group : int
+        The counterbalancing group.
+    blocks : tuple of BlockResult
+        The blocks driven, in order (a block the participant ended is marked aborted).
+    profile_path : Path or None
+        The participant's fitted profile, if any experimental block gave advice.
+    folder : Path
+        The session folder.
+    ended_early : str or None
+        How the participant ended the session before its last block (Esc), if they did.
+    """
+
     group: int
     blocks: tuple[BlockResult, ...]
     profile_path: Path | None
     folder: Path
+    ended_early: str | None = None
 
 
 def run_session(options: SessionOptions) -> SessionResult:
-    """Run every block of the protocol for this participant and record it."""
+    """Run every block of the protocol for this participant and record it.
+
+    A participant who presses Esc ends the session normally: the block is recorded as
+    ``aborted`` and the profile is fitted from what was driven. Anything else that ends
+    it (Ctrl-C, SIGTERM, a failure) marks the open run ``aborted``, ends the planner
+    process and propagates.
+    """
     if options.headless:
         os.environ["SDL_VIDEODRIVER"] = "dummy"
         os.environ["SDL_AUDIODRIVER"] = "dummy"
@@ -103,14 +127,16 @@ def run_session(options: SessionOptions) -> SessionResult:
     hud = Hud(options.window, options.fullscreen)
     planner = PlannerProcess()
     stop = {"now": False}
-    results = []
+    results, fitted, ended_early, open_run, drive = [], [], None, None, None
     try:
-        for block in blocks:
+        for index, block in enumerate(blocks):
             scenario = with_overrides(load_scenario(block.scenario), vehicles=1)
             source = make_source(options, block, scenario, number)
             run = next_run_number(folder) if folder.exists() else 1
+            estimator.end_run()  # transitions are counted within a block, never across its start
             before = estimator.transition.tolist()
-            recorder = RunRecorder(folder, options.participant, options.session, run, {
+            drive = None
+            recorder = open_run = RunRecorder(folder, options.participant, options.session, run, {
                 "block": block.name, "condition": block.condition, "group": group, "participant_number": number,
                 "protocol": protocol.name, "protocol_source": options.protocol_source, "scenario": block.scenario,
                 "seed": block.seed, "duration_s": block.duration_s, "software_version": software_version(),
@@ -124,21 +150,48 @@ def run_session(options: SessionOptions) -> SessionResult:
             drive.prepare(planner)
             if not _wait(hud, options, block.name, [block.instructions or "Follow the advice."],
                          "Press SPACE to start", f"{block.name}_ready"):
-                recorder.close("aborted")
+                recorder.event(0.0, "quit", "the participant ended the session (Esc) before the block")
+                recorder.close("aborted", ended_by="participant")
+                open_run, ended_early = None, f"before block {block.name}"
                 break
             result = drive.run(lambda: stop["now"])
-            recorder.close(result.status, **_sidecar_result(result, estimator))
+            recorder.close(result.status, **_sidecar_result(result, estimator),
+                           **({} if result.status == "complete" else {"ended_by": "participant"}))
+            open_run = None
             results.append(result)
+            if index > 0 and result.bins.size >= 2:  # an experimental block that gave advice
+                fitted.append((result.bins, f"{recorder.prefix}_beh.tsv"))
             if result.status != "complete":
+                ended_early = f"in block {block.name}"
                 break
             if not _wait(hud, options, f"End of {block.name}", summary_lines(result), "Press SPACE to continue",
                          f"{block.name}_summary"):
+                if index < len(blocks) - 1:
+                    ended_early = f"after block {block.name}"
                 break
+    except BaseException as exc:
+        if open_run is not None:
+            reason = _ending(exc)
+            try:
+                open_run.event(getattr(drive, "t", 0.0), "quit", f"the session was ended: {reason}")
+                open_run.close("aborted", ended_by=reason)
+            except (OSError, ValueError):  # it cannot be closed (driverloop recover will); ``exc`` goes on
+                pass
+        raise
     finally:
         planner.close()
         pygame.quit()
-    profile_path = _write_profile(folder, options, population, protocol.prior_strength, results)
-    return SessionResult(group, tuple(results), profile_path, folder)
+    profile_path = _write_profile(folder, options, population, protocol.prior_strength, fitted)
+    return SessionResult(group, tuple(results), profile_path, folder, ended_early)
+
+
+def _ending(exc: BaseException) -> str:
+    """What ended a session that did not end normally, for its open run's sidecar."""
+    if isinstance(exc, KeyboardInterrupt):
+        return "SIGINT"
+    if isinstance(exc, Terminated):
+        return str(exc)
+    return f"error: {type(exc).__name__}"
 
 
 def make_source(options: SessionOptions, block, scenario, number: int):
@@ -215,14 +268,16 @@ def _sidecar_result(result: BlockResult, estimator: TransitionEstimator) -> dict
 
 
 def _write_profile(folder: Path, options: SessionOptions, population, strength: float,
-                   results: list[BlockResult]) -> Path | None:
-    """The participant's profile fitted from every advised block of the session (never overwritten)."""
-    runs = [r.bins for r in results if r.bins.size >= 2]
-    if not runs:
+                   fitted: list[tuple[np.ndarray, str]]) -> Path | None:
+    """The participant's profile fitted from this session's advised experimental blocks
+    (``fitted``: each block's error bins and its ``_beh.tsv``), which it lists as its
+    sources; never overwritten. The practice block and runs of earlier sessions are left out.
+    """
+    if not fitted:
         return None
     prior = DirichletPrior.from_matrix(population.chain.transition, strength, f"profile:{population.driver_id}")
-    sources = sorted(str(p) for p in folder.glob("*_beh.tsv"))
-    profile = fit_profile(runs, population.bins, prior, options.participant, sources)
+    profile = fit_profile([bins for bins, _ in fitted], population.bins, prior, options.participant,
+                          [source for _, source in fitted])
     base = folder / f"sub-{options.participant}_ses-{options.session}_profile"
     path, k = Path(f"{base}.json"), 2
     while path.exists():
