@@ -8,7 +8,7 @@ ops instead of the exact ones. IPOPT needs derivatives, so:
 * ``max(0, x)`` (the speed floor of Eq. 1, the fuel floor of Eq. 2) becomes
   ``(x + sqrt(x^2 + w^2)) / 2``.
 
-The width ``sigma`` sets how much a driver's error costs near the kink (DESIGN 3.5):
+The width ``sigma`` sets how much a driver's error costs near the kink (docs/design.md §3.5):
 0.05 m/s^2 parks plans just above it, 0.01 m/s^2 lets them glide in fuel cut.
 """
 

@@ -7,7 +7,7 @@ opens, so the vehicle arrives as that green starts. The target is clipped to
 [v_min, v_max].
 
 *Reachable* means reachable from the current speed with bounded acceleration, not
-only on average (DESIGN 3.4): the earliest possible arrival must come before the
+only on average (docs/design.md §3.4): the earliest possible arrival must come before the
 window closes, and the latest possible arrival (infinite if the vehicle can still stop)
 after it opens. Windows are shrunk by a safety margin at both ends, so that a driver
 who does not follow the advice exactly still crosses on green; when no window is

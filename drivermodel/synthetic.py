@@ -48,7 +48,7 @@ class PerfectDriver:
 class MarkovDriver:
     """The paper's driver: an additive error whose bin follows a Markov chain.
 
-    The continuous error is uniform within the bin of the chain's state (DESIGN 3.6).
+    The continuous error is uniform within the bin of the chain's state (docs/design.md §3.6).
     The whole error sequence is drawn up front, so it is the same whatever the advice,
     and an oracle can read the errors ahead.
 

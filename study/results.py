@@ -18,7 +18,7 @@ from study.scenario import Scenario
 def episode_summary(result: EpisodeResult, scenario: Scenario, source: str) -> dict:
     """The ``summary.json`` document of one episode.
 
-    Fuel economy is reported both ways (DESIGN 3.9): ``mpg`` is the paper's fixed-time
+    Fuel economy is reported both ways (docs/design.md §3.9): ``mpg`` is the paper's fixed-time
     figure after ``duration_s``; ``route_mpg`` and ``travel_time_s`` are over the fixed
     route that ends at light ``route_light``.
     """
