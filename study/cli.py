@@ -12,11 +12,7 @@ import sys
 import traceback
 
 from sim import software_version
-from study import bench_command, fit_command, profile_command, reproduce, simulate, sweep, tree_command
-from study.lab import commands as lab_commands
 from study.errors import InputError, Terminated, end_on_signals
-
-SUBCOMMANDS = (simulate, reproduce, sweep, tree_command, fit_command, profile_command, bench_command)
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -27,12 +23,16 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every subcommand (importing them: CasADi, pandas, pygame and the rest)."""
+    from study import bench_command, fit_command, profile_command, reproduce, simulate, sweep, tree_command
+    from study.lab import commands as lab_commands
+
     parser = OneLineParser(
         prog="driverloop",
         description="Human-in-the-loop eco-driving studies: SPaT/V2V speed advice, driver-error models, SMPC.")
     parser.add_argument("--version", action="version", version=f"driverloop {software_version()}")
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
-    for module in SUBCOMMANDS:
+    for module in (simulate, reproduce, sweep, tree_command, fit_command, profile_command, bench_command):
         module.add_parser(subparsers)
     lab_commands.add_session_parser(subparsers)
     lab_commands.add_calibrate_parser(subparsers)
@@ -58,10 +58,14 @@ def joined_negative_values(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
-    args = build_parser().parse_args(joined_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    """Run the command line; returns the exit status.
+
+    The signal handlers are installed first and the subcommands imported after, so that
+    a signal during the imports (a second or two) also ends with one line.
+    """
     end_on_signals()
     try:
+        args = build_parser().parse_args(joined_negative_values(sys.argv[1:] if argv is None else list(argv)))
         return args.run(args)
     except InputError as exc:
         print(f"driverloop: error: {exc}", file=sys.stderr)
