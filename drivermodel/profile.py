@@ -1,4 +1,4 @@
-"""Driver profiles: a driver's error bins and Markov chain, as JSON (DESIGN 4).
+"""Driver profiles: a driver's error bins and Markov chain, as JSON (docs/design.md §4).
 
 Schema ``driverloop.profile/1``::
 
@@ -12,14 +12,17 @@ Loading validates every field and raises :class:`ProfileError` naming the field;
 profiles are JSON only, never pickle or eval. Extra fields (``description``,
 ``illustrative``, ``diagnostics``) are kept as they are. A profile file larger than
 :data:`MAX_PROFILE_BYTES` (16 MiB; a fitted profile takes a few kB) is refused
-before it is parsed, and one whose lists and objects nest more than
-:data:`MAX_PROFILE_DEPTH` deep before it is validated, with a :class:`ProfileError`
+before it is parsed, one whose top level is not a JSON object, one whose lists and
+objects nest more than :data:`MAX_PROFILE_DEPTH` deep, and one holding an integer with
+more digits than Python converts (``sys.get_int_max_str_digits()``, 4300 by default)
+before it is validated, with a :class:`ProfileError` naming the file (and the field)
 like any other bad profile.
 """
 
 import json
 import math
 import os
+import sys
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -135,17 +138,24 @@ def load_profile(name_or_path: str | os.PathLike) -> DriverProfile:
         raise ProfileError(f"{path}: cannot read the profile ({exc.strerror or type(exc).__name__})") from None
     if len(data) > MAX_PROFILE_BYTES:
         raise ProfileError(f"{path}: larger than {MAX_PROFILE_BYTES // (1024 * 1024)} MiB, too large for a profile")
+    too_deep = ProfileError(f"{path}: lists or objects nested more than {MAX_PROFILE_DEPTH} deep, "
+                            "too deep for a profile")
     try:
-        doc = json.loads(data.decode("utf-8"))
+        doc = json.loads(data.decode("utf-8"), parse_int=_json_integer)
     except UnicodeDecodeError:
         raise ProfileError(f"{path}: not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise ProfileError(f"{path}: not JSON ({exc})") from None
     except RecursionError:
-        doc = None
-    if doc is None or _depth(doc) > MAX_PROFILE_DEPTH:
-        raise ProfileError(f"{path}: lists or objects nested more than {MAX_PROFILE_DEPTH} deep, "
-                           "too deep for a profile")
+        raise too_deep from None
+    if not isinstance(doc, dict):
+        raise ProfileError(f"{path}: expected a JSON object (a profile), got {_json_kind(doc)}")
+    if _depth(doc) > MAX_PROFILE_DEPTH:
+        raise too_deep
+    if (where := _first_overlong_integer(doc)) is not None:
+        field_name, number = where
+        raise ProfileError(f"{path}: '{field_name}': expected a number of at most {number.limit} digits, "
+                           f"got one of {number.digits} digits")
     try:
         return parse_profile(doc)
     except InvalidField as exc:
@@ -252,6 +262,52 @@ def _depth(doc) -> int:
         if depth <= MAX_PROFILE_DEPTH:
             stack.extend((child, depth + 1) for child in children)
     return deepest
+
+
+@dataclass(frozen=True)
+class _OverlongInteger:
+    """A JSON integer with more digits than Python converts (``sys.get_int_max_str_digits``), kept unconverted."""
+
+    digits: int
+    limit: int
+
+    def __repr__(self) -> str:
+        return f"a number of {self.digits} digits"
+
+
+def _json_integer(text: str) -> int | _OverlongInteger:
+    """``int(text)``, or an :class:`_OverlongInteger` marker that the caller reports with the field it is in."""
+    try:
+        return int(text)
+    except ValueError:  # over the interpreter's integer-string conversion limit (4300 digits by default)
+        return _OverlongInteger(len(text.lstrip("-")), sys.get_int_max_str_digits())
+
+
+def _first_overlong_integer(doc) -> tuple[str, _OverlongInteger] | None:
+    """The dotted field (``n_samples``, ``Q[0][1]``) and marker of an overlong integer in ``doc``, if any."""
+    stack = [("", doc)]
+    while stack:
+        where, value = stack.pop()
+        if isinstance(value, _OverlongInteger):
+            return where or "(top level)", value
+        if isinstance(value, dict):
+            stack.extend((f"{where}.{key}" if where else str(key), child) for key, child in value.items())
+        elif isinstance(value, list):
+            stack.extend((f"{where}[{i}]", child) for i, child in enumerate(value))
+    return None
+
+
+def _json_kind(value) -> str:
+    """The JSON name of a parsed value's type (``null``, ``a list``...), for messages."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, str):
+        return "a string"
+    return "a number"
 
 
 def _short(value) -> str:

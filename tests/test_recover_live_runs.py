@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from study.cli import main
 from study.lab.recorder import RunRecorder, recover
 
@@ -73,3 +75,53 @@ def test_recover_names_a_file_that_is_not_a_run_and_an_unreadable_sidecar_and_ch
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(broken) in err and "internal error" not in err
     assert json.loads((folder / "sub-P4_ses-1_task-ecodrive_run-1_beh.json").read_text())["status"] == "running"
+
+
+def interrupted_run(root: Path) -> Path:
+    """A run whose recorder died (its lock is free) with a partial last line; returns its sidecar."""
+    folder = root / "sub-P5" / "ses-1"
+    recorder = RunRecorder(folder, "P5", 1, 1, {"block": "b"})
+    recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
+    recorder.sync()
+    del recorder
+    with open(folder / "sub-P5_ses-1_task-ecodrive_run-1_beh.tsv", "a", encoding="utf-8") as handle:
+        handle.write("0.5\tb")  # the crash cut this line
+    return folder / "sub-P5_ses-1_task-ecodrive_run-1_beh.json"
+
+
+def snapshot(root: Path) -> dict:
+    return {p: (p.read_bytes() if p.is_file() else None) for p in sorted(root.rglob("*"))}
+
+
+@pytest.mark.parametrize("breakage", ["sidecar nested 100000 deep", "beh.tsv a folder", "frames.tsv a folder"])
+def test_recover_refuses_a_broken_run_with_one_line_naming_its_file_and_changes_no_run(tmp_path, capsys, breakage):
+    interrupted_run(tmp_path / "a")  # a good interrupted run, found before the broken one
+    folder = tmp_path / "b" / "sub-P6" / "ses-1"
+    prefix = folder / "sub-P6_ses-1_task-ecodrive_run-1"
+    folder.mkdir(parents=True)
+    named = {"sidecar nested 100000 deep": f"{prefix}_beh.json", "beh.tsv a folder": f"{prefix}_beh.tsv",
+             "frames.tsv a folder": f"{prefix}_frames.tsv"}[breakage]
+    Path(f"{prefix}_beh.json").write_text("[" * 100000 + "]" * 100000 if "nested" in breakage
+                                          else '{"status": "running"}')
+    for kind in ("beh", "frames", "events"):
+        table = Path(f"{prefix}_{kind}.tsv")
+        if str(table) == named:
+            table.mkdir()
+        else:
+            table.write_text("onset_s\tblock\n0.0\tb\n0.5")
+    before = snapshot(tmp_path)
+    assert main(["recover", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and named in err and "internal error" not in err and "Traceback" not in err
+    assert snapshot(tmp_path) == before
+
+
+def test_recover_refuses_an_empty_path_rather_than_recovering_the_working_directory(tmp_path, capsys, monkeypatch):
+    sidecar = interrupted_run(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as raised:
+        main(["recover", ""])
+    assert raised.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "recover" in err and "path" in err
+    assert json.loads(sidecar.read_text())["status"] == "running"

@@ -1,4 +1,4 @@
-"""Crash-safe recording of lab sessions in a BIDS-style folder (DESIGN 4).
+"""Crash-safe recording of lab sessions in a BIDS-style folder (docs/design.md §4).
 
 ``sub-<id>/ses-<n>/`` holds one run per block, ``sub-<id>_ses-<n>_task-ecodrive_run-<r>_*``:
 
@@ -26,6 +26,7 @@ import json
 import os
 import re
 import socket
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -192,8 +193,9 @@ def recover(path: Path) -> Recovery:
     Raises
     ------
     InputError
-        ``path`` is a file but not a run's, or a sidecar is missing or unreadable
-        (all sidecars are read before any run is changed).
+        ``path`` is a file but not a run's, a sidecar is missing or unreadable, or a
+        table of a run to close is a folder or cannot be read and written (all
+        sidecars and tables are checked before any run is changed).
     """
     path = Path(path)
     if path.is_file():
@@ -204,6 +206,8 @@ def recover(path: Path) -> Recovery:
     else:
         sidecars = sorted(path.rglob("*_beh.json"))
     running = [p for p in sidecars if _read_sidecar(p).get("status") == "running"]  # all read before any change
+    for sidecar_path in running:  # and every file of each run to close checked, before any is changed
+        _check_run_tables(str(sidecar_path)[: -len("_beh.json")])
     recovered, live = [], []
     for sidecar_path in running:
         prefix = str(sidecar_path)[: -len("_beh.json")]
@@ -235,11 +239,34 @@ def _read_sidecar(path: Path) -> dict:
         document = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise InputError(f"{path}: the run's sidecar is missing") from None
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+    except RecursionError:
+        raise InputError(f"{path}: not a sidecar (lists or objects nested too deep); nothing was changed") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not a readable sidecar (not JSON: {exc}); "
+                         "nothing was changed") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a readable sidecar (not UTF-8 text); nothing was changed") from None
+    except ValueError:  # an integer over Python's integer-string conversion limit
+        raise InputError(f"{path}: not a readable sidecar (a number with more than {sys.get_int_max_str_digits()} "
+                         "digits); nothing was changed") from None
+    except OSError as exc:
         raise InputError(f"{path}: not a readable sidecar ({type(exc).__name__}); nothing was changed") from None
     if not isinstance(document, dict):
         raise InputError(f"{path}: not a sidecar (expected a JSON object); nothing was changed")
     return document
+
+
+def _check_run_tables(prefix: str) -> None:
+    """:class:`InputError` naming a run's TSV that is there but is not a file this user can read and write."""
+    for kind in ("beh", "frames", "events"):
+        path = Path(f"{prefix}_{kind}.tsv")
+        if not (path.exists() or path.is_symlink()):
+            continue  # a table the crash left unwritten: recovery creates it empty
+        if not path.is_file():
+            raise InputError(f"{path}: not a run's table (expected a file, found "
+                             f"{'a folder' if path.is_dir() else 'something else'}); nothing was changed")
+        if not os.access(path, os.R_OK | os.W_OK):
+            raise InputError(f"{path}: the run's table cannot be read and written by this user; nothing was changed")
 
 
 def _close_interrupted(prefix: str, sidecar_path: Path, sidecar: dict) -> None:
