@@ -25,6 +25,9 @@ from drivermodel.profile import DriverProfile, now_iso
 from sim import software_version
 
 HELD_OUT_FRACTION = 0.2
+MAX_BINS = 50
+"""The most error bins a profile is fitted with: Q holds K^2 cells, and the intervals,
+tests and held-out scores are computed per row, so K is bounded where bins are read."""
 
 
 @dataclass(frozen=True)

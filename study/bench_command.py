@@ -46,7 +46,12 @@ from study.bench_dompc import time_do_mpc
 from study.episodes import build_controllers, build_drivers
 from study.errors import InputError
 from study.subcommand import add_subcommand
-from study.scenario import load_scenario, with_overrides
+from study.scenario import check_seed, load_scenario, with_overrides
+
+MIN_PROBLEMS, MAX_PROBLEMS = 10, 2000
+"""How many problems ``--problems`` may ask for. Each is recorded from an episode and
+solved by every backend in turn, so the run time grows with the count; the bound
+(about eight times the default) keeps a mistyped count from running for days."""
 
 EXAMPLES = """examples:
   driverloop bench
@@ -80,8 +85,10 @@ def add_parser(subparsers) -> None:
         subparsers, "bench", help="time the MPC solvers on recorded SMPC problems",
         description=__doc__.splitlines()[0],
         examples=EXAMPLES, run=run)
-    p.add_argument("--problems", type=int, default=240, help="how many recorded problems (default 240)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the episodes they are recorded from")
+    p.add_argument("--problems", type=int, default=240,
+                   help=f"how many recorded problems, {MIN_PROBLEMS} to {MAX_PROBLEMS} (default 240)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed of the episodes they are recorded from, an integer >= 0 (default 0)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
 
 
@@ -154,8 +161,9 @@ def solve_backends(problems: list[Recorded], config: MpcConfig | None = None) ->
 
 
 def run(args) -> int:
-    if args.problems < 10:
-        raise InputError(f"--problems: expected at least 10, got {args.problems}")
+    if not MIN_PROBLEMS <= args.problems <= MAX_PROBLEMS:
+        raise InputError(f"--problems: expected {MIN_PROBLEMS} to {MAX_PROBLEMS} problems, got {args.problems}")
+    check_seed(args.seed)
     problems = record_problems(args.problems, args.seed)
     config = MpcConfig()
     sizes = [p.data.errors_mps2.shape[0] for p in problems]

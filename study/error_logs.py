@@ -3,7 +3,9 @@
 A file holds one row per control step with a column ``error_mps2`` (continuous) or
 ``error_bin``, and optionally ``run``; transitions never cross runs. A folder is searched
 for the lab recorder's ``*_beh.tsv`` files, each one run. A missing value breaks a run
-in two (no transition is counted across it).
+in two (no transition is counted across it). Every other value must be a finite number
+(``error_mps2``) or a bin index, an integer from 0 to :data:`~drivermodel.fitting.MAX_BINS` - 1
+(``error_bin``); the first one that is not is named with its file, column and row.
 """
 
 from dataclasses import dataclass
@@ -12,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from drivermodel.fitting import MAX_BINS
 from study.errors import InputError
 
 SUFFIXES = (".tsv", ".csv", ".parquet")
@@ -54,7 +57,17 @@ def read_table(path: Path) -> pd.DataFrame:
             return pd.read_parquet(path)
         return pd.read_csv(path, sep="\t" if path.suffix.lower() == ".tsv" else ",")
     except Exception as exc:  # any parser's failure is the file's fault here
-        raise InputError(f"{path}: cannot be read as a table ({type(exc).__name__}: {str(exc)[:80]})") from None
+        reason = " ".join(str(exc).split())  # one line: parsers' messages can hold newlines
+        raise InputError(f"{path}: cannot be read as a table ({type(exc).__name__}: {reason[:120]})") from None
+
+
+def _refuse_first(path: Path, column: pd.Series, bad: pd.Series, expected: str) -> None:
+    """Raise an InputError naming the file, column and row of the first ``bad`` cell, if any."""
+    if bad.any():
+        row = int(np.flatnonzero(bad.to_numpy())[0])
+        value = column.iloc[row]
+        shown = repr(value.item() if isinstance(value, np.generic) else value)  # numbers plain, text quoted
+        raise InputError(f"{path}: '{column.name}' row {row + 1}: expected {expected}, got {shown}")
 
 
 def read_runs(path: Path) -> list[ErrorRun]:
@@ -64,14 +77,14 @@ def read_runs(path: Path) -> list[ErrorRun]:
     if column is None:
         raise InputError(f"{path}: expected a column 'error_mps2' or 'error_bin', found {list(table.columns)[:12]}")
     values = pd.to_numeric(table[column], errors="coerce")
-    bad = values.isna() & table[column].notna()
-    if bad.any():
-        row = int(np.flatnonzero(bad.to_numpy())[0])
-        raise InputError(f"{path}: '{column}' row {row + 1}: expected a number, got {table[column].iloc[row]!r}")
-    if column == "error_bin":
-        finite = values.dropna()
-        if not np.all(finite == np.round(finite)) or (finite < 0).any():
-            raise InputError(f"{path}: 'error_bin': expected bin indices (integers >= 0)")
+    _refuse_first(path, table[column], values.isna() & table[column].notna(), "a number")
+    values = values.astype(float)  # nullable integer columns too: a missing value is NaN
+    if column == "error_mps2":
+        _refuse_first(path, table[column], values.notna() & ~np.isfinite(values), "a finite number (m/s^2)")
+    else:
+        _refuse_first(path, table[column],
+                      values.notna() & ((values != np.round(values)) | (values < 0) | (values >= MAX_BINS)),
+                      f"a bin index, an integer from 0 to {MAX_BINS - 1}")
     groups = table.groupby("run", sort=False).indices.values() if "run" in table else [np.arange(len(table))]
     runs = []
     for index in groups:

@@ -1,5 +1,6 @@
 """``driverloop fit``: recorded sessions or error logs to a driver profile."""
 
+import math
 import sys
 
 import numpy as np
@@ -7,7 +8,7 @@ from tqdm import tqdm
 
 from drivermodel.bins import ErrorBins
 from drivermodel.estimation import DirichletPrior
-from drivermodel.fitting import fit_profile
+from drivermodel.fitting import MAX_BINS, fit_profile
 from drivermodel.profile import MAX_DRIVER_ID_CHARS, ProfileError, load_profile, save_profile
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.validation import InvalidField
@@ -15,6 +16,9 @@ from study.error_logs import input_files, read_runs
 from study.errors import InputError
 from study.outputs import output_file
 from study.subcommand import add_subcommand
+
+MAX_PRIOR_STRENGTH = 1e6
+"""The most pseudo-observations per row of the prior ``--prior-strength`` accepts."""
 
 EXAMPLES = """examples:
   driverloop fit results/lab/sub-07 --bins -0.3,-0.15,0,0.15,0.3 -o profiles/sub-07.json
@@ -31,18 +35,28 @@ def add_parser(subparsers) -> None:
                     "with a column error_mps2 (or error_bin) and optionally run.",
         examples=EXAMPLES, run=run)
     p.add_argument("inputs", nargs="+", metavar="INPUT", help="session folders or data files")
-    p.add_argument("--bins", required=True, help="bin values v1,v2,... (m/s^2) or auto:K for K quantile bins")
+    p.add_argument("--bins", required=True, help=f"bin values v1,v2,... (m/s^2) or auto:K for K quantile bins; "
+                                                 f"2 to {MAX_BINS} bins")
     p.add_argument("--prior", default="paper", help="paper (the paper's Q), uniform, or a profile file (default paper)")
     p.add_argument("--prior-strength", type=float, default=10.0,
-                   help="pseudo-observations per row of the prior (default 10)")
+                   help=f"pseudo-observations per row of the prior, 0 to {MAX_PRIOR_STRENGTH:,.0f} (default 10)")
     p.add_argument("--driver-id", help="driver id recorded in the profile, any text on one line (default: the "
                                         "output file's name without .json); it names no file")
     p.add_argument("-o", "--output", required=True, help="profile JSON to write (a new file)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing -o file")
 
 
+def check_bin_count(text: str) -> str:
+    """``--bins`` names at most MAX_BINS bins (Q has K^2 cells and is fitted row by row)."""
+    count = int(text[5:]) if text.startswith("auto:") and text[5:].strip().isdigit() else text.count(",") + 1
+    if count > MAX_BINS:
+        raise InputError(f"--bins: expected 2 to {MAX_BINS} bins, got {count}")
+    return text
+
+
 def parse_bins(text: str, errors: np.ndarray | None) -> ErrorBins:
-    """Bins from ``v1,v2,...`` or ``auto:K`` (quantiles of the recorded errors)."""
+    """Bins from ``v1,v2,...`` or ``auto:K`` (quantiles of the recorded errors), 2 to MAX_BINS of them."""
+    check_bin_count(text)
     try:
         if text.startswith("auto:"):
             k = int(text[5:])
@@ -53,12 +67,21 @@ def parse_bins(text: str, errors: np.ndarray | None) -> ErrorBins:
             return ErrorBins.from_quantiles(errors, k)
         return ErrorBins(np.array([float(v) for v in text.split(",")]))
     except (ValueError, InvalidField):
-        raise InputError(f"--bins {text!r}: expected increasing values v1,v2,... or auto:K with K >= 2") from None
+        raise InputError(f"--bins {text[:60]!r}: expected increasing values v1,v2,... or auto:K with K >= 2") from None
+
+
+def check_prior_strength(strength: float) -> float:
+    """``--prior-strength``: pseudo-observations per row, a number from 0 to MAX_PRIOR_STRENGTH.
+
+    Beyond that bound (and at inf or NaN) the posterior's Beta quantiles are no longer
+    finite; a million pseudo-observations per row already outweighs any recording.
+    """
+    if not math.isfinite(strength) or not 0 <= strength <= MAX_PRIOR_STRENGTH:
+        raise InputError(f"--prior-strength: expected a number from 0 to {MAX_PRIOR_STRENGTH:,.0f}, got {strength}")
+    return strength
 
 
 def make_prior(text: str, strength: float, n: int) -> DirichletPrior:
-    if strength < 0:
-        raise InputError(f"--prior-strength: expected a number >= 0, got {strength}")
     if text == "uniform":
         return DirichletPrior.uniform(n, strength)
     if text == "paper":
@@ -86,6 +109,8 @@ def check_driver_id(text: str) -> str:
 def run(args) -> int:
     output = output_file(args.output, "-o", (".json",), args.overwrite)
     driver_id = check_driver_id(args.driver_id if args.driver_id is not None else output.stem)
+    strength = check_prior_strength(args.prior_strength)
+    check_bin_count(args.bins)  # before any input is read
     files = input_files(args.inputs)
     runs = []
     for path in tqdm(files, desc="reading", unit="file", file=sys.stderr, disable=None):
@@ -102,8 +127,9 @@ def run(args) -> int:
                 raise InputError(f"{r.source}: 'error_bin' {int(r.bins.max())} is beyond the {bins.size} bins given")
             sequences.append(r.bins)
     if sum(len(s) for s in sequences) < 2:
-        raise InputError("the inputs hold fewer than two error samples: nothing to fit")
-    prior = make_prior(args.prior, args.prior_strength, bins.size)
+        named = ", ".join(args.inputs[:3]) + (f" and {len(args.inputs) - 3} more" if len(args.inputs) > 3 else "")
+        raise InputError(f"{named}: fewer than two error samples (missing values left out): nothing to fit")
+    prior = make_prior(args.prior, strength, bins.size)
     profile = fit_profile(sequences, bins, prior, driver_id, sources=[str(f) for f in files],
                           out_of_range=out_of_range)
     save_profile(profile, output)

@@ -41,7 +41,22 @@ def _create_folder(folder: Path, flag: str) -> None:
         raise InputError(f"{flag} {folder}: cannot create the folder ({reason})") from None
 
 
-def output_folder(path: Path | str, flag: str, results: tuple[str, ...] = (), overwrite: bool = False) -> Path:
+def _check_creatable(folder: Path, flag: str) -> None:
+    """That ``folder`` exists and can be written, or that its nearest existing parent can."""
+    existing = folder
+    while not _exists(existing, flag) and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise InputError(f"{flag} {folder}: cannot create the folder (a file is in the way)")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as exc:
+        raise InputError(f"{flag} {folder}: cannot create the folder ({exc.strerror or exc})") from None
+
+
+def output_folder(path: Path | str, flag: str, results: tuple[str, ...] = (), overwrite: bool = False,
+                  create: bool = True) -> Path:
     """The folder a command writes into, created and proven writable.
 
     Parameters
@@ -55,6 +70,11 @@ def output_folder(path: Path | str, flag: str, results: tuple[str, ...] = (), ov
         unless ``overwrite`` (commands that resume pass none and check their own files).
     overwrite : bool
         Replace an earlier result.
+    create : bool
+        Create the folder (the default). Without it, only check that it could be: it is
+        a writable folder, or its nearest existing parent is one. A command that writes
+        to several places checks them all this way before it creates any, so that a bad
+        second place leaves no empty first one behind.
 
     Raises
     ------
@@ -71,6 +91,9 @@ def output_folder(path: Path | str, flag: str, results: tuple[str, ...] = (), ov
     if earlier and not overwrite:
         raise InputError(f"{flag} {folder}: holds an earlier result ({earlier[0]}); "
                          "choose another folder or pass --overwrite")
+    if not create:
+        _check_creatable(folder, flag)
+        return folder
     _create_folder(folder, flag)
     _probe_writable(folder, flag)
     return folder

@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 
 import study.bench_command as bench
 from assist.mpc_controller import MpcConfig
@@ -59,3 +60,17 @@ def test_bench_reports_both_warm_starts_and_do_mpc_without_speedups(monkeypatch,
     assert do_mpc["median_ms"] == 100.0
     assert all(do_mpc[key] is None for key in ("speedup_vs_ipopt_cold", "speedup_vs_ipopt_warm",
                                                "speedup_vs_ipopt_warm_dual", "max_rel_objective_diff"))
+
+
+@pytest.mark.parametrize("argv, named", [(["--problems", "1000000000"], "--problems"),
+                                         (["--problems", "2001"], "--problems"), (["--problems", "9"], "--problems"),
+                                         (["--problems", "10", "--seed", "-1"], "--seed")])
+def test_bench_refuses_problem_counts_beyond_2000_and_negative_seeds_before_recording(argv, named, monkeypatch,
+                                                                                       capsys):
+    def record_problems(count, seed):
+        raise AssertionError("problems were recorded")
+
+    monkeypatch.setattr(bench, "record_problems", record_problems)
+    assert main(["bench", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and named in err and "internal error" not in err, err

@@ -160,3 +160,58 @@ def test_calibrate_with_a_pedal_that_did_not_move_exits_2_and_writes_nothing(tmp
     target = tmp_path / "calibration.json"
     assert_refused(capsys, main(["calibrate", "--calibration", str(target)]), "did not move")
     assert not target.exists()
+
+
+@pytest.mark.parametrize("flag", ["--out", "--screenshot"])
+def test_an_empty_output_path_is_a_one_line_usage_error_and_writes_nothing_in_the_working_folder(
+        quick, capsys, monkeypatch, flag):
+    protocol, out = quick
+    monkeypatch.chdir(out.parent)
+    argv = session(protocol, out, "--screenshot", "shots")
+    argv[argv.index(flag) + 1] = ""
+    with pytest.raises(SystemExit) as ended:
+        main(argv)
+    err = capsys.readouterr().err
+    assert ended.value.code == 2 and err.count("\n") == 1 and f"argument {flag}: expected a path" in err, err
+    assert sorted(p.name for p in out.parent.rglob("*")) == ["quick.toml"]
+
+
+@pytest.mark.parametrize("place", ["taken.txt", "taken.txt/sub", "/proc/driverloop-test/shots"],
+                         ids=["a-file", "a-file-in-the-way", "under-proc"])
+def test_a_screenshot_folder_that_cannot_be_made_is_refused_before_the_out_folder_is_created(quick, capsys, place):
+    protocol, out = quick
+    (out.parent / "taken.txt").write_text("a file in the way\n")
+    shots = place if place.startswith("/") else str(out.parent / place)
+    assert_refused(capsys, main(session(protocol, out, "--screenshot", shots)), "--screenshot", place)
+    assert sorted(p.name for p in out.parent.rglob("*")) == ["quick.toml", "taken.txt"]
+
+
+@pytest.mark.parametrize("calibration, flag", [(None, "--device"), ("folder", "--calibration")],
+                         ids=["no-joystick", "calibration-is-a-folder"])
+def test_a_missing_joystick_or_unreadable_calibration_is_refused_before_the_out_folder_is_created(
+        quick, capsys, monkeypatch, calibration, flag):
+    protocol, out = quick
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    monkeypatch.setattr(pygame.joystick, "get_count", lambda: 0)
+    extra = ("--calibration", str(out.parent / calibration)) if calibration else ("--calibration", str(out.parent / "c.json"))
+    if calibration:
+        (out.parent / calibration).mkdir()
+    argv = ["session", "--participant", "P01", "--input", "joystick", "--protocol", str(protocol), "--out", str(out),
+            *extra]
+    assert_refused(capsys, main(argv), flag)
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["../../evil", "a/b", "..", ".hidden", "a\\b", "a\nb", "", "x" * 65],
+                         ids=["parent", "slash", "dot-dot", "leading-dot", "backslash", "newline", "empty", "65-chars"])
+@pytest.mark.parametrize("which, key", [("practice", "practice.name"), ("block", "blocks[0].name")])
+def test_block_names_that_would_become_unsafe_file_names_exit_2_naming_the_protocol_and_key(
+        tmp_path, capsys, name, which, key):
+    """Block names become screenshot file names, so they follow the scenario name rule."""
+    quoted = name.replace("\\", "\\\\").replace("\n", "\\n")
+    text = NO_ADVICE.replace('name = "practice"' if which == "practice" else 'name = "b"', f'name = "{quoted}"')
+    path = tmp_path / "p.toml"
+    path.write_text(text)
+    out, shots = tmp_path / "work" / "out", tmp_path / "work" / "shots"
+    assert_refused(capsys, main(session(path, out, "--screenshot", str(shots))), str(path), key)
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["p.toml"]

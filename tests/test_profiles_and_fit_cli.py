@@ -1,6 +1,7 @@
 """Driver profiles on disk, and the fit and profile commands."""
 
 import json
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -273,3 +274,56 @@ def test_profile_show_and_compare_give_examples_under_help(action, capsys):
     out = capsys.readouterr().out
     examples = out[out.index("examples:"):].splitlines()[1:]
     assert examples and all(line.strip().startswith(f"driverloop profile {action} ") for line in examples if line)
+
+
+BAD_TABLES = {  # file name, content, what the one line must name besides the file
+    "an infinite error": ("e.tsv", "error_mps2\n0.1\ninf\n0.2\n", ("'error_mps2'", "row 2")),
+    "a minus-infinite error": ("e.tsv", "error_mps2\n0.1\n-inf\n0.2\n", ("'error_mps2'", "row 2")),
+    "a bin of 1e30": ("e.tsv", "error_bin\n0\n1000000000000000000000000000000\n2\n", ("'error_bin'", "row 2")),
+    "a negative bin": ("e.tsv", "error_bin\n0\n1\n-1\n", ("'error_bin'", "row 3")),
+    "a fractional bin": ("e.tsv", "error_bin\n0\n1.5\n2\n", ("'error_bin'", "row 2")),
+    "a ragged CSV row": ("e.csv", "error_mps2,run\n0.1,1\n0.2,1,7,8\n0.1,1\n", ("cannot be read",)),
+    "an unterminated quote": ("e.csv", 'error_mps2,run\n"0.1,1\n0.2,1\n', ("cannot be read",)),
+    "only missing values": ("e.tsv", "error_mps2\nnan\nnan\nnan\n", ("fewer than two",)),
+    "a header only": ("e.tsv", "error_mps2\n", ("fewer than two",)),
+    "one sample": ("e.tsv", "error_mps2\n0.1\n", ("fewer than two",)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_TABLES))
+def test_fit_refuses_a_bad_table_in_one_line_naming_the_file_column_and_row_and_writes_nothing(case, tmp_path,
+                                                                                              capsys):
+    name, content, named = BAD_TABLES[case]
+    (tmp_path / name).write_text(content)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no RuntimeWarning on the way either
+        assert main(["fit", str(tmp_path / name), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o",
+                     str(tmp_path / "p.json")]) == 2
+    err = one_line_error(capsys)
+    assert all(part in err for part in (name, *named)), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+@pytest.mark.parametrize("bins", [",".join(f"{v:.4f}" for v in np.linspace(-1, 1, 51)),
+                                  ",".join(f"{v:.5f}" for v in np.linspace(-1, 1, 10_000)), "auto:51", "auto:100000"])
+def test_fit_takes_at_most_50_bins_and_says_so_before_reading_any_input(bins, tmp_path, capsys):
+    assert main(["fit", str(tmp_path / "missing.tsv"), "--bins", bins, "--prior", "uniform", "-o",
+                 str(tmp_path / "p.json")]) == 2
+    err = one_line_error(capsys)
+    assert "--bins" in err and "2 to 50 bins" in err and len(err) < 200
+
+
+def test_fit_takes_50_bins(tmp_path):
+    error_log(tmp_path / "e.tsv", runs=1, steps=400)
+    assert main(["fit", str(tmp_path / "e.tsv"), "--bins", "auto:50", "--prior", "uniform", "-o",
+                 str(tmp_path / "p.json")]) == 0
+    assert np.array(json.loads((tmp_path / "p.json").read_text())["Q"]).shape == (50, 50)
+
+
+@pytest.mark.parametrize("strength", ["nan", "inf", "-inf", "-1", "1e300"])
+def test_fit_prior_strength_is_a_finite_number_from_0_to_a_million(strength, tmp_path, capsys):
+    error_log(tmp_path / "e.tsv", runs=1, steps=50)
+    assert main(["fit", str(tmp_path / "e.tsv"), "--bins", "-0.3,-0.15,0,0.15,0.3",
+                 f"--prior-strength={strength}", "-o", str(tmp_path / "p.json")]) == 2
+    assert "--prior-strength" in one_line_error(capsys)
+    assert not (tmp_path / "p.json").exists()

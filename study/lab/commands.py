@@ -10,14 +10,14 @@ import pygame
 
 from drivermodel.profile import ProfileError, load_profile
 from study.errors import InputError
-from study.outputs import output_folder
+from study.outputs import output_folder, path_argument
 from study.subcommand import add_subcommand
 from study.lab.calibration import DEFAULT_FILE, CalibrationError, calibrate_from_samples, save_calibration
 from study.lab.hud import Hud
 from study.lab.live import LiveSettings
 from study.lab.protocol import MAX_BLOCK_S, load_protocol, participant_number, session_label
 from study.lab.recorder import recover
-from study.lab.session import SessionOptions, run_session
+from study.lab.session import SessionOptions, calibrated_joystick, run_session
 
 SESSION_EXAMPLES = """examples:
   driverloop session --participant P07 --input joystick --out lab-data
@@ -49,10 +49,10 @@ def add_session_parser(subparsers) -> None:
     p.add_argument("--synthetic", help="a synthetic driver at the pedals: markov:PROFILE or human")
     p.add_argument("--input", dest="input_kind", choices=("keyboard", "joystick"), default="keyboard")
     p.add_argument("--device", type=int, default=0, help="joystick index (default 0)")
-    p.add_argument("--calibration", type=Path, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
+    p.add_argument("--calibration", type=path_argument, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
     p.add_argument("--duration", type=float, help="override every block's duration (s, at most 3600)")
     p.add_argument("--realtime", action="store_true", help="headless: pace frames in real time (default: fast)")
-    p.add_argument("--screenshot", type=Path, help="save HUD screenshots (PNG) into this folder")
+    p.add_argument("--screenshot", type=path_argument, help="save HUD screenshots (PNG) into this folder")
     p.add_argument("--screenshot-every", type=float, default=20.0,
                    help="simulated seconds between screenshots, 0.1 to 3600 (default 20)")
     p.add_argument("--window", default="1280x720", help="window size WxH, 640x360 to 7680x4320 (default 1280x720)")
@@ -60,7 +60,7 @@ def add_session_parser(subparsers) -> None:
     p.add_argument("--speed-noise", type=float, default=0.0,
                    help="noise of the simulated speed sensor (m/s, at most 5); > 0 measures the error with the "
                         "Kalman filter")
-    p.add_argument("--out", type=Path, required=True, help="root folder of the recordings")
+    p.add_argument("--out", type=path_argument, required=True, help="root folder of the recordings")
 
 
 def run_session_command(args) -> int:
@@ -89,6 +89,11 @@ def run_session_command(args) -> int:
     if not args.headless and not os.environ.get("DISPLAY") and os.environ.get("SDL_VIDEODRIVER") != "dummy":
         raise InputError("no display: run with --headless --synthetic ..., or under a display (or Xvfb)")
     protocol = load_protocol(args.protocol)
+    if args.input_kind == "joystick" and not args.synthetic:
+        calibrated_joystick(args.device, args.calibration)
+    places = {"--out": args.out, **({"--screenshot": args.screenshot} if args.screenshot is not None else {})}
+    for flag, place in places.items():  # every place checked before any is created
+        output_folder(place, flag, create=False)
     out = output_folder(args.out, "--out")
     if args.screenshot is not None:
         output_folder(args.screenshot, "--screenshot")
@@ -135,7 +140,7 @@ def add_recover_parser(subparsers) -> None:
                     "'aborted', so that driverloop fit can read it. A run still being recorded (its "
                     "recorder holds the run's lock) is skipped and left untouched.",
         examples="examples:\n  driverloop recover lab-data/sub-P07/ses-1\n", run=run_recover)
-    p.add_argument("path", type=Path, help="a session folder (or any folder above it), or one run's file")
+    p.add_argument("path", type=path_argument, help="a session folder (or any folder above it), or one run's file")
 
 
 def run_recover(args) -> int:
@@ -158,7 +163,7 @@ def add_calibrate_parser(subparsers) -> None:
                     "fully; store the result for the device's GUID.",
         examples="examples:\n  driverloop calibrate\n  driverloop calibrate --device 1 --calibration lab/calibration.json\n", run=run_calibrate)
     p.add_argument("--device", type=int, default=0, help="joystick index (default 0)")
-    p.add_argument("--calibration", type=Path, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
+    p.add_argument("--calibration", type=path_argument, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
     p.add_argument("--deadzone", type=float, default=0.05, help="share of pedal travel read as released")
 
 
@@ -180,9 +185,9 @@ def run_calibrate(args) -> int:
                             ("throttle", "Press the THROTTLE fully and hold it"),
                             ("brake", "Press the BRAKE fully and hold it")):
             samples = _sample_pose(hud, joystick, words)
-            if samples is None:
-                print("calibration cancelled")
-                return 1
+            if samples is None:  # Esc: the participant's choice, like Esc in a session (exit 0)
+                print("calibration cancelled: nothing was stored")
+                return 0
             poses[pose] = samples
     finally:
         pygame.quit()

@@ -18,7 +18,7 @@ from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.lab.planner import PlannerSpec, planner_scenario
-from study.scenario import load_scenario
+from study.scenario import NAME_FORM, NAME_PATTERN, load_scenario
 
 CONDITIONS = ("none", "passive", "personalised", "paper-smpc")
 MAX_BLOCK_S = 3600.0
@@ -38,6 +38,8 @@ class Block:
     Attributes
     ----------
     name : str
+        Part of the block's screenshot file names, so a name of :data:`study.scenario.NAME_PATTERN`
+        (no separators or ``..`` can reach a path).
     condition : str
         One of :data:`CONDITIONS`.
     scenario : str
@@ -61,6 +63,8 @@ class Block:
     instructions: str = ""
 
     def __post_init__(self):
+        require(isinstance(self.name, str) and NAME_PATTERN.fullmatch(self.name) is not None, "name", NAME_FORM,
+                self.name)
         require(self.condition in CONDITIONS, "condition", "one of " + ", ".join(CONDITIONS), self.condition)
         require(self.seed >= 0, "seed", "an integer >= 0", self.seed)
         require(0 < self.duration_s <= MAX_BLOCK_S, "duration_s", f"a number in (0, {MAX_BLOCK_S:g}] (s)",

@@ -213,18 +213,37 @@ def make_source(options: SessionOptions, block, scenario, number: int):
 
 
 def _joystick(options: SessionOptions):
-    pygame.joystick.init()
-    if pygame.joystick.get_count() <= options.device:
-        raise InputError(f"--device {options.device}: {pygame.joystick.get_count()} joystick(s) connected")
-    joystick = pygame.joystick.Joystick(options.device)
+    return JoystickInput(*calibrated_joystick(options.device, options.calibration_file))
+
+
+def calibrated_joystick(device: int, calibration_file: Path):
+    """The joystick ``device`` and its calibration from ``calibration_file``.
+
+    The session command calls it before it creates any folder, so that a missing device
+    or a bad calibration file is refused with nothing written.
+
+    Returns
+    -------
+    (pygame.joystick.Joystick, DeviceCalibration)
+
+    Raises
+    ------
+    InputError
+        The calibration file cannot be read, no joystick ``device`` is connected, or the
+        file holds no calibration for it.
+    """
     try:
-        calibrations = load_calibrations(options.calibration_file)
+        calibrations = load_calibrations(calibration_file)
     except ValueError as exc:
-        raise InputError(str(exc)) from None
+        raise InputError(f"--calibration {exc}") from None
+    pygame.joystick.init()
+    if pygame.joystick.get_count() <= device:
+        raise InputError(f"--device {device}: {pygame.joystick.get_count()} joystick(s) connected")
+    joystick = pygame.joystick.Joystick(device)
     if joystick.get_guid() not in calibrations:
-        raise InputError(f"{options.calibration_file}: no calibration for {joystick.get_name()} "
+        raise InputError(f"--calibration {calibration_file}: no calibration for {joystick.get_name()} "
                          f"(GUID {joystick.get_guid()}); run driverloop calibrate first")
-    return JoystickInput(joystick, calibrations[joystick.get_guid()])
+    return joystick, calibrations[joystick.get_guid()]
 
 
 def _profile(name: str):
