@@ -30,6 +30,11 @@ Result = TypeVar("Result")
 
 MAX_WORKERS = 256
 """The most local worker processes a command accepts (``--workers``)."""
+CONNECT_TIMEOUT_S = 10.0
+"""How long to try to reach a ``--scheduler`` before giving up with exit 2. A running
+scheduler answers in well under a second, even over a WAN or TLS; Dask's own default of
+30 s only makes an address that is wrong or down slower to report."""
+SCHEDULER_FORM = "a Dask scheduler address HOST:PORT or tcp://HOST:PORT (also tls://, ws://, wss://)"
 
 
 def default_workers() -> int:
@@ -42,6 +47,28 @@ def checked_workers(workers: int) -> int:
     if not 1 <= workers <= MAX_WORKERS:
         raise InputError(f"--workers: expected an integer from 1 to {MAX_WORKERS}, got {workers}")
     return workers
+
+
+def checked_scheduler(address: str | None) -> str | None:
+    """``address`` if it has the form of a Dask scheduler address (or is None), else an :class:`InputError`.
+
+    The form is checked with Dask's own address parser, before anything is created;
+    whether a scheduler answers there is found when connecting.
+    """
+    if address is None:
+        return None
+    try:
+        from distributed.comm.addressing import get_address_host_port
+    except ImportError:
+        raise InputError("--scheduler needs Dask distributed: pip install 'driverloop[dask]'") from None
+    try:
+        host, port = get_address_host_port(address)
+        if not host or not 1 <= port <= 65535:
+            raise ValueError(f"expected a host and a port from 1 to 65535 in {address!r}")
+    except ValueError as exc:
+        reason = " ".join(str(exc).split())
+        raise InputError(f"--scheduler: expected {SCHEDULER_FORM}, got {address[:80]!r} ({reason})") from None
+    return address
 
 
 def run_all(work: Callable[[Task], Result], tasks: Sequence[Task], workers: int,
@@ -119,7 +146,7 @@ def _on_dask(work, tasks, scheduler: str, bar) -> Iterator:
     except ImportError:
         raise InputError("--scheduler needs Dask distributed: pip install 'driverloop[dask]'") from None
     try:
-        client = Client(scheduler, timeout=30)
+        client = Client(checked_scheduler(scheduler), timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError) as exc:
         raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
     futures = {}

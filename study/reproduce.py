@@ -11,7 +11,7 @@ from sim import software_version
 from sim.files import write_json_atomically
 from study.errors import InputError
 from study.subcommand import add_subcommand
-from study.executor import checked_workers, default_workers, run_all
+from study.executor import checked_scheduler, checked_workers, default_workers, run_all
 from study.figures import plot_runs, plot_space_time, plot_speed_comparison
 from study.outputs import output_folder
 from study.report import build_report
@@ -79,7 +79,10 @@ def run(args) -> int:
     if unknown or not controllers:
         raise InputError(f"--controllers: expected names among {', '.join(MPC_CONTROLLERS + ('glosa',))}, "
                          f"got {args.controllers!r}")
+    checked_scheduler(args.scheduler)
     scenarios = scenario_names(args.scenarios)
+    if not scenarios:
+        raise InputError(f"--scenarios: expected 1, 2 or scenario files, comma-separated, got {args.scenarios!r}")
     loaded = {name: load_scenario(name, tuple(args.settings)) for name in scenarios}
     resolved = {(name, c): with_overrides(loaded[name], controller=c, duration_s=args.duration)  # validate all
                 for name in scenarios for c in controllers}                                    # before running

@@ -26,7 +26,7 @@ scenario as a quoted TOML string, whatever characters its path holds.
 import contextlib
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import pandas as pd
@@ -37,10 +37,10 @@ from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.subcommand import add_subcommand
-from study.executor import checked_workers, default_workers, run_all
+from study.executor import checked_scheduler, checked_workers, default_workers, run_all
 from study.figures import plot_sweep
 from study.outputs import output_folder
-from study.scenario import load_scenario, scenario_labels, with_overrides
+from study.scenario import apply_setting, load_scenario, scenario_labels, scenario_path, with_overrides
 from study.tasks import NAME_PATTERN, NAME_RULE, SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, \
     run_episode_task
 
@@ -50,6 +50,9 @@ MAX_SEEDS = 10_000
 """The most seeds a grid may list or count."""
 MAX_EPISODES = 100_000
 """The most episodes (cells) a grid may hold."""
+
+SETTING_FORM = "KEY=VALUE with a TOML value (strings quoted), e.g. controller.mpc.tree.k=20"
+"""What each entry of a grid's ``settings`` (and a variant's) must look like."""
 
 EXAMPLES = """examples:
   driverloop sweep grid.toml --out results/sweep
@@ -78,6 +81,18 @@ class Variant:
 
     def __post_init__(self):
         require(bool(NAME_PATTERN.fullmatch(self.name)), "name", NAME_RULE, self.name)
+        _require_settings(self.settings)
+
+
+def _require_settings(settings: tuple[str, ...]) -> None:
+    """Each of ``settings`` has the form ``KEY=VALUE`` with a TOML value (``InvalidField`` naming ``settings[i]``)."""
+    for i, setting in enumerate(settings):
+        try:
+            apply_setting({}, setting)  # checks the form and the value's syntax; a fresh table has no conflicts
+            well_formed = True
+        except InputError:
+            well_formed = False
+        require(well_formed, f"settings[{i}]", SETTING_FORM, setting)
 
 
 @dataclass(frozen=True)
@@ -100,6 +115,7 @@ class Grid:
         require(len(self.scenarios) >= 1, "scenarios", "at least one scenario")
         require(len({v.name for v in self.variants}) == len(self.variants), "variants", "distinct names")
         require(self.duration_s >= 0, "duration_s", "a number >= 0 (0: the scenario's)", self.duration_s)
+        _require_settings(self.settings)
         for driver in self.drivers:
             require(not driver or bool(NAME_PATTERN.fullmatch(driver_name(driver))), "drivers",
                     f"profile names or files whose name (without .json) has {NAME_RULE}", driver)
@@ -136,8 +152,7 @@ class Grid:
         """
         tasks, labels = [], scenario_labels(self.scenarios)  # two unnamed road.toml files get distinct labels
         for scenario, driver, variant in self.cells():
-            settings = self.settings + variant.settings + ((f"driver.profile={toml_string(driver)}",) if driver else ())
-            loaded = load_scenario(scenario, settings)
+            loaded = self._scenario(scenario, driver, variant, source)
             checked_name(labels[scenario], f"scenario {scenario!r}: name")
             try:
                 loaded = with_overrides(loaded, duration_s=self.duration_s or None)
@@ -148,6 +163,30 @@ class Grid:
                 resolved = with_overrides(loaded, controller=controller)
                 tasks.extend(EpisodeTask(resolved, seed, label) for seed in self.seed_values())
         return tasks
+
+    def _scenario(self, scenario: str, driver: str, variant: Variant, source: str):
+        """A cell's scenario with the grid's settings, the variant's and the driver applied.
+
+        A setting that the scenario refuses is reported by its key in the grid file
+        (``settings[0]``, ``variants[1].settings[0]``), the first one that breaks it.
+        """
+        index = self.variants.index(variant)
+        keyed = [(f"settings[{i}]", s) for i, s in enumerate(self.settings)] + \
+                [(f"variants[{index}].settings[{i}]", s) for i, s in enumerate(variant.settings)]
+        settings = tuple(s for _, s in keyed) + ((f"driver.profile={toml_string(driver)}",) if driver else ())
+        try:
+            return load_scenario(scenario, settings)
+        except InputError as exc:
+            failure = exc
+        for n, (key, setting) in enumerate(keyed, start=1):  # the first setting after which the scenario fails
+            try:
+                load_scenario(scenario, settings[:n])
+            except InputError as exc:  # (the scenario alone was read by scenario_labels)
+                given = f"{scenario_path(scenario)} (with --set {' '.join(settings[:n])}): "
+                detail = str(exc).removeprefix(given)
+                raise InputError(f"{source}: '{key}' = {setting!r} does not fit scenario {scenario}: "
+                                 f"{detail}") from None
+        raise failure  # the scenario itself, or the driver, names the problem
 
 
 def driver_name(driver: str) -> str:
@@ -163,7 +202,14 @@ def toml_string(text: str) -> str:
 
 def load_grid(path: Path) -> Grid:
     data = read_toml(path)
+    keys = [f.name for f in fields(Grid) if f.name != "seed_list"]  # internal: a list of seeds is given as seeds
+    unknown = next((key for key in data if key not in keys), None)
+    if unknown is not None:
+        raise InputError(f"{path}: unknown key '{unknown}' (expected one of: {', '.join(keys)})")
     if isinstance(data.get("seeds"), list):  # a plain list of seeds is allowed too
+        for i, seed in enumerate(data["seeds"]):  # named as the file has it, not as the internal seed_list
+            if isinstance(seed, bool) or not isinstance(seed, int):
+                raise InputError(f"{path}: 'seeds[{i}]': expected an integer from 0 to {MAX_SEED}, got {seed!r}")
         data["seed_list"] = data.pop("seeds")
     return build(Grid, data, str(path))
 
@@ -187,6 +233,7 @@ def add_parser(subparsers) -> None:
 def run(args) -> int:
     grid = load_grid(args.grid)
     checked_workers(args.workers)
+    checked_scheduler(args.scheduler)
     tasks = grid.tasks(str(args.grid))  # validates every combination before running any
     out = output_folder(args.out, "--out")  # "" is refused, not read as "."
     folder = EpisodeFolder(out)

@@ -21,6 +21,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import pandas as pd
+import pyarrow
+import pyarrow.parquet
 
 from sim import software_version
 from sim.files import write_json_atomically
@@ -174,7 +176,9 @@ class EpisodeFolder:
         ------
         InputError
             Without ``overwrite``, on the first record whose configuration hash differs
-            from the task's (or that has none), naming the first setting that differs.
+            from the task's (or that has none), naming the first setting that differs;
+            or naming a recorded episode's file that cannot be read back. Raised before
+            anything is run or written.
         """
         twice = [key for key, n in Counter(t.key for t in tasks).items() if n > 1]
         if twice:
@@ -194,6 +198,12 @@ class EpisodeFolder:
                 pending.append(task)
                 continue
             if recorded.get("configuration_hash") == configuration_hash(configuration):
+                try:
+                    self._check_readable(task)
+                except InputError:
+                    if not overwrite:
+                        raise
+                    pending.append(task)
                 continue
             if not overwrite:
                 raise InputError(f"--out {self.out}: {path.relative_to(self.out)} was "
@@ -224,6 +234,21 @@ class EpisodeFolder:
             "configuration_hash": configuration_hash(configuration), "configuration": configuration,
             "records": outcome.records, "events": outcome.events})
 
+    def _check_readable(self, task: EpisodeTask) -> None:
+        """An :class:`InputError` naming the first file of a recorded episode that cannot be read back.
+
+        The trajectory is checked by its parquet footer (cheap: the table itself is not read).
+        """
+        trajectory, lights = self.trajectory_path(task), self.lights_path(task.name, task.seed)
+        try:
+            pyarrow.parquet.read_metadata(trajectory)
+        except (OSError, pyarrow.ArrowException):
+            raise InputError(f"--out {self.out}: {trajectory.relative_to(self.out)} cannot be read as the episode's "
+                             "trajectory (parquet); delete its .json record or pass --overwrite") from None
+        if not lights.is_file():
+            raise InputError(f"--out {self.out}: {lights.relative_to(self.out)} is missing for a recorded episode; "
+                             "pass --overwrite to rerun it")
+
     def records(self, task: EpisodeTask) -> list[dict]:
         """The summary rows of a recorded episode."""
         return self._read(self.record_path(task))["records"]
@@ -235,7 +260,7 @@ class EpisodeFolder:
             return 0.0
         try:
             return float(json.loads(meta.read_text())["wall_time_s"])
-        except (ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, RecursionError):  # RecursionError: nested too deeply
             raise InputError(f"{meta}: field 'wall_time_s': expected a JSON object with a number of seconds "
                              "(delete the file to resume without it)") from None
 
@@ -244,7 +269,7 @@ class EpisodeFolder:
             doc = json.loads(path.read_text(encoding="utf-8"))
             if not isinstance(doc, dict) or not isinstance(doc.get("records"), list):
                 raise ValueError
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):  # RecursionError: nested too deeply
             raise InputError(f"--out {self.out}: {path.relative_to(self.out)} is not an episode record; "
                              "delete it or pass --overwrite") from None
         return doc

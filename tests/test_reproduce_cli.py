@@ -87,6 +87,20 @@ def test_bad_reproduce_input_exits_2_with_one_line_before_any_episode(argv, name
     assert not (tmp_path / "out" / "episodes").exists() and not (tmp_path / "outside").exists()
 
 
+@pytest.mark.parametrize("argv, named", [
+    (["--scenarios="], "--scenarios"), (["--scenarios", ","], "--scenarios"),
+    (["--scheduler", "notaurl"], "--scheduler"), (["--scheduler", "tcp://"], "--scheduler"),
+    (["--scheduler", "http://x:y"], "--scheduler"),
+])
+def test_an_empty_scenario_list_or_a_malformed_scheduler_exits_2_before_creating_out(argv, named, tmp_path,
+                                                                                      capsys):
+    argv = ["reproduce", "--runs", "1", "--duration", "20", "--controllers", "passive", *argv]
+    assert main([*argv, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert named in err and "internal error" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
 def test_the_whole_resolved_scenario_is_checked_before_the_first_episode(tmp_path, capsys):
     argv = ["reproduce", "--runs", "1", "--scenarios", "1", "--controllers", "passive,oracle", "--duration", "20",
             "--workers", "1", "--set", 'driver.kind="human"', "--out", str(tmp_path)]

@@ -104,3 +104,22 @@ def test_sweep_resume_refuses_a_changed_variant(tmp_path, capsys):
     assert main(["sweep", str(grid), "--workers", "1", "--out", str(tmp_path / "out")]) == 2
     assert f"{ACCEL}=2.0" in capsys.readouterr().err
     assert main(["sweep", str(grid), "--workers", "1", "--overwrite", "--out", str(tmp_path / "out")]) == 0
+
+
+def test_a_resume_over_an_unreadable_trajectory_exits_2_before_rewriting_anything(folder, capsys):
+    trajectory = folder / "episodes" / "paper-1__passive__seed0000.parquet"
+    trajectory.write_bytes(b"PAR1 not really")
+    before = {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()}
+    assert main([*QUICK, "--out", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert trajectory.name in err and "--overwrite" in err and len(err.strip().splitlines()) == 1
+    assert {p: p.read_bytes() for p in folder.rglob("*") if p.is_file()} == before
+    assert main([*QUICK, "--overwrite", "--out", str(folder)]) == 0
+    assert len(pd.read_parquet(trajectory)) > 0
+
+
+def test_a_resume_over_a_deeply_nested_meta_file_exits_2_naming_it(folder, capsys):
+    (folder / "meta.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert main([*QUICK, "--out", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert "meta.json" in err and "internal error" not in err and len(err.strip().splitlines()) == 1

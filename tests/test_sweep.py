@@ -129,6 +129,31 @@ def test_a_bad_grid_exits_2_with_one_line_naming_the_key(key, value, named, tmp_
     assert not (tmp_path / "o").exists() and not (tmp_path.parent / "outside").exists()
 
 
+@pytest.mark.parametrize("key, value, named", [
+    ("seeds", "[0, 0.5]", "'seeds[1]'"), ("seed_list", "[0]", "unknown key 'seed_list'"),
+    ("settings", '["bogus.key=1"]', "'settings[0]'"),
+    ("settings", '["controller.target.accel_mps2=1.0", "nokey"]', "'settings[1]'"),
+    ("variants", '[{name = "a"}, {name = "v", settings = ["world.nokey=1"]}]', "'variants[1].settings[0]'"),
+    ("variants", '[{name = "a"}, {name = "v", settings = ["x=not toml"]}]', "'variants[1].settings[0]'"),
+])
+def test_a_bad_grid_entry_is_named_by_its_key_in_the_grid_file(key, value, named, tmp_path, capsys):
+    path = tmp_path / "g.toml"
+    path.write_text("".join(f"{k} = {v}\n" for k, v in {**SMALL, key: value}.items()))
+    assert main(["sweep", str(path), "--workers", "1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: {named}" in err and "--set" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("address", ["notaurl", "tcp://", "http://x:y", "tcp://host:port", "tcp://:8786",
+                                     "tcp://host:99999"])
+def test_a_malformed_scheduler_address_exits_2_before_creating_out(address, grid_file, tmp_path, capsys):
+    assert main(["sweep", str(grid_file), "--scheduler", address, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "--scheduler" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.mark.parametrize("workers", ["0", "100000"])
 def test_a_sweep_with_workers_out_of_bounds_exits_2(grid_file, workers, tmp_path, capsys):
     assert main(["sweep", str(grid_file), "--workers", workers, "--out", str(tmp_path)]) == 2
@@ -147,7 +172,9 @@ def test_a_driver_file_whose_path_holds_a_quote_reaches_the_scenario_intact(tmp_
     assert set(summary["scenario"]) == {"base:mine:paper-1"}
 
 
-def test_an_unreachable_scheduler_exits_2(grid_file, tmp_path, capsys):
+def test_an_unreachable_scheduler_exits_2(grid_file, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("distributed")
+    monkeypatch.setattr("study.executor.CONNECT_TIMEOUT_S", 2.0)  # keep the test fast (the default is 10 s)
     assert main(["sweep", str(grid_file), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)]) == 2
     assert "--scheduler" in capsys.readouterr().err
 
