@@ -40,8 +40,9 @@ from study.subcommand import add_subcommand
 from study.executor import checked_scheduler, checked_workers, default_workers, run_all
 from study.figures import plot_sweep
 from study.outputs import output_folder
-from study.scenario import apply_setting, load_scenario, scenario_labels, scenario_path, with_overrides
-from study.tasks import NAME_PATTERN, NAME_RULE, SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, \
+from study.scenario import (NAME_FORM, NAME_PATTERN, apply_setting, load_scenario, scenario_labels, scenario_path,
+                            with_overrides)
+from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, \
     run_episode_task
 
 MAX_SEED = 2**32 - 1
@@ -80,7 +81,7 @@ class Variant:
     settings: tuple[str, ...] = ()
 
     def __post_init__(self):
-        require(bool(NAME_PATTERN.fullmatch(self.name)), "name", NAME_RULE, self.name)
+        require(bool(NAME_PATTERN.fullmatch(self.name)), "name", NAME_FORM, self.name)
         _require_settings(self.settings)
 
 
@@ -118,7 +119,7 @@ class Grid:
         _require_settings(self.settings)
         for driver in self.drivers:
             require(not driver or bool(NAME_PATTERN.fullmatch(driver_name(driver))), "drivers",
-                    f"profile names or files whose name (without .json) has {NAME_RULE}", driver)
+                    f"profile names or files whose name (without .json) is {NAME_FORM}", driver)
         labels = [driver_name(d) if d else "own" for d in self.drivers]
         require(len(set(labels)) == len(labels), "drivers",
                 "distinct names (a file counts by its stem, \"\" as own)", list(self.drivers))

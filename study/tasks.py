@@ -15,7 +15,6 @@ refused, naming the first setting that differs, unless the rerun overwrites it.
 
 import hashlib
 import json
-import re
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -28,7 +27,7 @@ from sim import software_version
 from sim.files import write_json_atomically
 from study.episodes import run_scenario
 from study.errors import InputError
-from study.scenario import Scenario
+from study.scenario import NAME_FORM, NAME_PATTERN, Scenario
 
 SUMMARY_COLUMNS = (
     "scenario", "controller", "seed", "vehicle", "mpg", "fuel_ml", "distance_m", "idle_s", "stops",
@@ -36,13 +35,6 @@ SUMMARY_COLUMNS = (
     "scenarios_median", "covered_probability_median", "route_mpg", "route_fuel_ml", "travel_time_s",
     "rms_tracking_error_mps2", "filtered_steps",
 )
-
-NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
-"""A name that becomes part of a file name: ASCII letters, digits, ``.``, ``_``, ``-``;
-at most 64 characters, starting with a letter or a digit."""
-
-NAME_RULE = "letters, digits, '.', '_' or '-' (at most 64, starting with a letter or digit)"
-
 
 def checked_name(text: str, what: str) -> str:
     """``text`` if it may be part of a file name, else an :class:`InputError` naming ``what``.
@@ -55,7 +47,7 @@ def checked_name(text: str, what: str) -> str:
         The flag or key that gave it, for the message (``--label``).
     """
     if not isinstance(text, str) or not NAME_PATTERN.fullmatch(text):
-        raise InputError(f"{what}: expected {NAME_RULE}, got {str(text)[:80]!r}")
+        raise InputError(f"{what}: expected {NAME_FORM}, got {str(text)[:80]!r}")
     return text
 
 
@@ -72,7 +64,7 @@ class EpisodeTask:
     name : str
         Names the episode in file names and the ``scenario`` column (a label such as
         ``heavy:paper-1``, or the scenario's own name). Parts separated by ``:`` each
-        follow :data:`NAME_PATTERN`.
+        follow :data:`study.scenario.NAME_PATTERN`.
     """
 
     scenario: Scenario

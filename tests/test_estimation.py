@@ -1,7 +1,6 @@
 """Estimating Q: the online estimator, the offline fit, its intervals and diagnostics."""
 
 import numpy as np
-import pytest
 from hypothesis import given, settings, strategies as st
 
 from drivermodel.bins import ErrorBins
