@@ -10,29 +10,34 @@ another lab account that can read the data can read its metadata too.
 
 import json
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _create_temporary_beside(path: Path) -> tuple[int, Path]:
+    """A new file beside ``path``, opened for writing with mode 0666: the kernel applies the
+    umask, as for any ``open`` (``tempfile.mkstemp`` would force 0600, and reading the umask
+    means setting it, which races with other threads creating files)."""
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
+        except FileExistsError:
+            continue
 
 
 def write_text_atomically(path: Path, text: str) -> None:
     """Replace ``path`` with ``text`` in one rename, with ordinary file permissions."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _create_temporary_beside(path)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as handle:
             handle.write(text)
             handle.flush()
             os.fsync(handle.fileno())
-        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
