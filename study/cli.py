@@ -25,6 +25,7 @@ class OneLineParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand (importing them: CasADi, pandas, pygame and the rest)."""
     from study import bench_command, fit_command, profile_command, reproduce, simulate, sweep, tree_command
+    from study.analysis import command as analyze_command
     from study.lab import commands as lab_commands
 
     parser = OneLineParser(
@@ -37,6 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     lab_commands.add_session_parser(subparsers)
     lab_commands.add_calibrate_parser(subparsers)
     lab_commands.add_recover_parser(subparsers)
+    analyze_command.add_parser(subparsers)
     return parser
 
 

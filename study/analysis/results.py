@@ -1,0 +1,432 @@
+"""What ``driverloop analyze`` concludes from a study's runs (docs/design.md §12.2).
+
+A run is *analyzable* if it is experimental (not the practice block), complete, not
+closed by ``driverloop recover`` and has a finite mpg. Every other experimental run of a
+contrast's conditions is listed in ``exclusions`` with its reason (``recovered``,
+``aborted``, ``running``, ``no mpg``), once for every contrast it would have entered.
+
+Pairs of a contrast A-B (:func:`pair_runs`) are made within a participant, between an
+analyzable run of A and one of B on the same lights (scenario and seed); runs on
+different lights are never paired. A participant with several analyzable runs of a
+condition on the same lights (repeated sessions) has them paired within a session
+first, then across sessions in session order; a run left over has no partner and is
+excluded (``repeated block``). Each participant then contributes *one* difference, the
+mean of their pairs' differences (with several sessions or several lights), so that the
+t and bootstrap intervals rest on independent participants; ``note`` says how many
+differences are such means.
+
+Per contrast, three estimates of mean mpg(A) - mpg(B) (:data:`CONTRAST_METHODS`): the
+paired t interval (:func:`study.statistics.paired_difference`), the paired BCa bootstrap
+(:func:`study.statistics.bootstrap_paired_difference`), and a linear mixed model
+``mpg ~ C(condition, Treatment(reference=B)) + position`` with a random intercept per
+participant (:mod:`study.analysis.models`), fitted on *every* analyzable run of A and B:
+a participant with only one of them still informs the position effect and their
+intercept. When these runs span several lights, ``C(lights)`` is a fixed effect too;
+when position cannot be told from condition (a fixed order), the model is fitted without
+it and says so. ``n_participants`` counts the pairs' participants (t, bootstrap) or the
+participants with analyzable runs of both (mixed model); ``n_excluded`` counts the runs
+of A and B the method does not use.
+"""
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from study.analysis.models import contrast_model, order_model
+from study.analysis.runs import StudyRuns
+from study.errors import InputError
+from study.lab.protocol import CONDITIONS
+from study.statistics import bootstrap_paired_difference, paired_difference
+
+DEFAULT_CONTRASTS = (("personalised", "passive"), ("paper-smpc", "passive"))
+CONTRAST_COLUMNS = ("contrast", "estimate_mpg", "ci_low", "ci_high", "method", "n_participants")
+"""``contrasts.tsv``'s contract columns (more may follow: ``p_value``, ``n_excluded``, ``note``)."""
+CONTRAST_METHODS = ("paired-t", "bootstrap-bca", "mixed-model")
+MIN_RUN_STEPS = 100
+"""A complete experimental run with fewer recorded steps than this (50 s at the paper's
+0.5 s step) is flagged: its Q-hat and its mpg rest on too little driving."""
+LEVEL = 0.95
+
+CONTRAST_TABLE_COLUMNS = CONTRAST_COLUMNS + ("p_value", "n_excluded", "note")
+PAIR_COLUMNS = ("contrast", "participant", "scenario", "seed", "mpg_a", "mpg_b", "difference_mpg",
+                "session_a", "run_a", "session_b", "run_b")
+EXCLUSION_COLUMNS = ("contrast", "participant", "session", "run", "condition", "reason")
+CONDITION_COLUMNS = ("condition", "n_runs", "n_participants", "mean_mpg", "ci_low", "ci_high", "sd_mpg",
+                     "mean_rms_error_mps2", "mean_saturated_share")
+ORDER_COLUMNS = ("term", "estimate_mpg", "ci_low", "ci_high", "p_value", "method", "n_participants", "note")
+POSITION_COLUMNS = ("position", "n_runs", "mean_mpg", "ci_low", "ci_high", "mean_q_max_row_change")
+GROUP_COLUMNS = ("group", "n_participants", "mean_mpg")
+FEW_STEPS_COLUMNS = ("participant", "session", "run", "condition", "steps")
+
+
+@dataclass(frozen=True)
+class StudyAnalysis:
+    """Every table of a study's analysis; the report and the figures are drawn from it alone.
+
+    Parameters
+    ----------
+    study : StudyRuns
+        The runs read.
+    conditions : pandas.DataFrame
+        One row per condition over complete experimental runs: ``condition``,
+        ``n_runs``, ``n_participants``, ``mean_mpg``, ``ci_low``, ``ci_high`` (95% t
+        interval of the mean), ``sd_mpg``, ``mean_rms_error_mps2``, ``mean_saturated_share``.
+    contrasts : pandas.DataFrame
+        :data:`CONTRAST_COLUMNS` then ``p_value``, ``n_excluded``, ``note``: for each
+        contrast "A - B" (written ``A-B`` in ``contrast``), one row per method of
+        :data:`CONTRAST_METHODS`; NaN estimate/interval with the reason in ``note`` when
+        undefined.
+    pairs : pandas.DataFrame
+        The within-participant pairs: ``contrast``, ``participant``, ``scenario``,
+        ``seed``, ``mpg_a``, ``mpg_b``, ``difference_mpg``, then the runs paired:
+        ``session_a``, ``run_a``, ``session_b``, ``run_b``.
+    exclusions : pandas.DataFrame
+        Runs or participants left out of a contrast's pairing: ``contrast``,
+        ``participant``, ``session``, ``run`` (NA if none), ``condition``, ``reason``
+        (aborted, recovered, missing block, different lights, no mpg ...).
+    order : pandas.DataFrame
+        The block-position effect: ``term`` (``position``), ``estimate_mpg`` (per
+        position), ``ci_low``, ``ci_high``, ``p_value``, ``method`` (mixed-model),
+        ``n_participants``, ``note`` (why undefined, or what the fit changed).
+    positions : pandas.DataFrame
+        Per block position: ``position``, ``n_runs``, ``mean_mpg``, ``ci_low``, ``ci_high``,
+        ``mean_q_max_row_change`` (the estimator's convergence over blocks).
+    groups : pandas.DataFrame
+        Per counterbalancing group: ``group``, ``n_participants``, ``mean_mpg``
+        (participants' mean over their complete experimental runs).
+    group_test : dict
+        ``{"method": "one-way ANOVA", "statistic": F, "p_value": p, "n_groups": k,
+        "balanced": bool, "expected_groups": k_protocol or None, "note": why undefined}``.
+    few_steps : pandas.DataFrame
+        Complete experimental runs with fewer than :data:`MIN_RUN_STEPS` steps:
+        ``participant``, ``session``, ``run``, ``condition``, ``steps``.
+    model_notes : tuple of str
+        What the mixed-model fits warned of (convergence, singular random effects).
+    """
+
+    study: StudyRuns
+    conditions: pd.DataFrame
+    contrasts: pd.DataFrame
+    pairs: pd.DataFrame
+    exclusions: pd.DataFrame
+    order: pd.DataFrame
+    positions: pd.DataFrame
+    groups: pd.DataFrame
+    group_test: dict
+    few_steps: pd.DataFrame
+    model_notes: tuple[str, ...]
+
+
+def ordered_conditions(names) -> list[str]:
+    """``names`` in the protocol's order of :data:`study.lab.protocol.CONDITIONS`, others after, sorted."""
+    names = set(names)
+    return [c for c in CONDITIONS if c in names] + sorted(names - set(CONDITIONS))
+
+
+def parse_contrast(text: str, known) -> tuple[str, str]:
+    """``(A, B)`` from ``A-B``, split at the ``-`` whose both sides are conditions in ``known``.
+
+    Condition names contain ``-`` themselves (``paper-smpc-passive`` is
+    ``("paper-smpc", "passive")``). InputError, one line, when no split (or more than one)
+    gives two known conditions, or when both sides are the same condition.
+    """
+    known = ordered_conditions(known)
+    shown = text if len(text) <= 40 else text[:40] + "..."
+    splits = [(text[:i].strip(), text[i + 1:].strip()) for i, char in enumerate(text) if char == "-"]
+    splits = [(a, b) for a, b in splits if a in known and b in known]
+    if len(splits) != 1:
+        raise InputError(f"--contrast {shown!r}: expected A-B, two of the study's conditions "
+                         f"({', '.join(known) or 'none recorded'})")
+    a, b = splits[0]
+    if a == b:
+        raise InputError(f"--contrast {shown!r}: expected A-B with two different conditions, got {a} twice")
+    return a, b
+
+
+def _truth(value) -> bool:
+    if isinstance(value, str):  # ``false``/``n/a`` text, or e.g. a recovery's timestamp
+        return value.strip().lower() not in ("", "false", "0", "no", "n/a", "nan", "none")
+    return bool(not pd.isna(value) and value)
+
+
+def _flag(values: pd.Series) -> pd.Series:
+    """Booleans from a column of bools, 0/1 or text; missing is False."""
+    return values.map(_truth).astype(bool)
+
+
+def _number(values: pd.Series) -> pd.Series:
+    return pd.to_numeric(values, errors="coerce").astype(float)
+
+
+def _prepared(runs: pd.DataFrame) -> pd.DataFrame:
+    """The experimental runs, with ``analyzable``, ``reason`` (why not) and ``lights``."""
+    runs = runs.copy()
+    for column in ("mpg", "position", "steps", "seed", "session", "run", "rms_error_mps2", "saturated_share",
+                   "q_max_row_change", "group"):
+        runs[column] = _number(runs[column])
+    runs["recovered"], runs["practice"] = _flag(runs["recovered"]), _flag(runs["practice"])
+    runs = runs[~runs["practice"]].copy()
+    status = runs["status"].fillna("unknown status").astype(str)
+    reason = np.where(runs["recovered"], "recovered",
+                      np.where(status != "complete", status, np.where(np.isfinite(runs["mpg"]), "", "no mpg")))
+    runs["reason"] = reason
+    runs["analyzable"] = runs["reason"] == ""
+    known = runs["scenario"].notna() & np.isfinite(runs["seed"])
+    runs["lights"] = [f"{s} seed {int(n)}" if ok else "" for s, n, ok in zip(runs["scenario"], runs["seed"], known)]
+    return runs.sort_values(["participant", "session", "run"], kind="stable")
+
+
+def _frame(rows: list[dict], columns) -> pd.DataFrame:
+    return pd.DataFrame(rows, columns=list(columns))
+
+
+def _exclusion(contrast: str, participant, session, run, condition: str, reason: str) -> dict:
+    return {"contrast": contrast, "participant": participant, "session": session, "run": run,
+            "condition": condition, "reason": reason}
+
+
+def _match(runs_a: pd.DataFrame, runs_b: pd.DataFrame) -> tuple[list[tuple], list, list]:
+    """Pairs of runs on the same lights: within a session first, then across sessions in
+    session order; and the runs of A and of B left over."""
+    a_left, b_left, pairs = list(runs_a.itertuples()), list(runs_b.itertuples()), []
+    for session in sorted(set(r.session for r in a_left) & set(r.session for r in b_left)):
+        in_a, in_b = [r for r in a_left if r.session == session], [r for r in b_left if r.session == session]
+        pairs += list(zip(in_a, in_b))
+    used = {id(r) for pair in pairs for r in pair}
+    a_left, b_left = [r for r in a_left if id(r) not in used], [r for r in b_left if id(r) not in used]
+    pairs += list(zip(a_left, b_left))
+    used = {id(r) for pair in pairs for r in pair}
+    return pairs, [r for r in a_left if id(r) not in used], [r for r in b_left if id(r) not in used]
+
+
+def pair_runs(runs: pd.DataFrame, a: str, b: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The within-participant pairs of contrast ``a``-``b`` and the exclusions (module docstring).
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        The runs table (:data:`study.analysis.runs.RUN_COLUMNS`), practice blocks included.
+    a, b : str
+        The conditions compared.
+
+    Returns
+    -------
+    pairs, exclusions : pandas.DataFrame
+        Columns :data:`PAIR_COLUMNS` and :data:`EXCLUSION_COLUMNS`.
+    """
+    contrast, experimental = f"{a}-{b}", _prepared(runs)
+    pair_rows, excluded = [], []
+    for participant in sorted(runs["participant"].astype(str).unique()):
+        mine = experimental[(experimental["participant"].astype(str) == participant)
+                            & experimental["condition"].isin((a, b))]
+        for run in mine[~mine["analyzable"]].itertuples():
+            excluded.append(_exclusion(contrast, participant, run.session, run.run, run.condition, run.reason))
+        good = mine[mine["analyzable"]]
+        for condition in (a, b):
+            if not (mine["condition"] == condition).any():
+                excluded.append(_exclusion(contrast, participant, np.nan, np.nan, condition, "missing block"))
+        unknown = good[good["lights"] == ""]
+        good = good[good["lights"] != ""]
+        left = list(unknown.itertuples())
+        for lights in sorted(good["lights"].unique()):
+            on = good[good["lights"] == lights]
+            pairs, a_left, b_left = _match(on[on["condition"] == a], on[on["condition"] == b])
+            left += a_left + b_left
+            pair_rows += [{"contrast": contrast, "participant": participant, "scenario": ra.scenario,
+                           "seed": int(ra.seed), "mpg_a": ra.mpg, "mpg_b": rb.mpg, "difference_mpg": ra.mpg - rb.mpg,
+                           "session_a": ra.session, "run_a": ra.run, "session_b": rb.session, "run_b": rb.run}
+                          for ra, rb in pairs]
+        for run in sorted(left, key=lambda r: (r.session, r.run)):
+            other = b if run.condition == a else a
+            partners = good[good["condition"] == other]
+            if not len(partners) and not (unknown["condition"] == other).any():
+                reason = f"missing block (no analyzable {other} run)"
+            elif not run.lights:
+                reason = "no lights recorded (scenario, seed): never paired"
+            elif not (partners["lights"] == run.lights).any():
+                reason = f"different lights (scenario {run.scenario}, seed {int(run.seed)})"
+            else:
+                reason = f"repeated block (every analyzable {other} run on these lights is paired)"
+            excluded.append(_exclusion(contrast, participant, run.session, run.run, run.condition, reason))
+    return _pairs_frame(pair_rows), _exclusions_frame(excluded)
+
+
+def _integers(frame: pd.DataFrame, columns) -> pd.DataFrame:
+    for column in columns:
+        frame[column] = _number(frame[column]).astype("Int64")
+    return frame
+
+
+def _pairs_frame(rows: list[dict]) -> pd.DataFrame:
+    return _integers(_frame(rows, PAIR_COLUMNS), ("seed", "session_a", "run_a", "session_b", "run_b"))
+
+
+def _exclusions_frame(rows: list[dict]) -> pd.DataFrame:
+    return _integers(_frame(rows, EXCLUSION_COLUMNS), ("session", "run"))
+
+
+def _per_participant(pairs: pd.DataFrame) -> pd.DataFrame:
+    return pairs.groupby("participant", sort=True)[["mpg_a", "mpg_b", "difference_mpg"]].mean()
+
+
+def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str) -> tuple[list[dict], tuple[str, ...]]:
+    """The rows of ``contrasts`` for ``a``-``b`` (one per method) and the model's warnings."""
+    contrast = f"{a}-{b}"
+    of_both = runs[runs["condition"].isin((a, b))]
+    paired_out = len(of_both) - 2 * len(pairs)
+    means = _per_participant(pairs)
+    several = int((pairs.groupby("participant").size() > 1).sum()) if len(pairs) else 0
+    averaged = ("" if not several else "the difference of 1 participant is a mean of several pairs" if several == 1
+                else f"the differences of {several} participants are means of several pairs")
+    rows = []
+
+    def row(method, value, low, high, n, p, n_excluded, note):
+        rows.append({"contrast": contrast, "estimate_mpg": value, "ci_low": low, "ci_high": high, "method": method,
+                     "n_participants": n, "p_value": p, "n_excluded": n_excluded, "note": note})
+
+    n = len(means)
+    for method, estimator in (("paired-t", paired_difference), ("bootstrap-bca", bootstrap_paired_difference)):
+        if n < 2:
+            row(method, np.nan, np.nan, np.nan, n, np.nan, paired_out, "; ".join(
+                filter(None, ["fewer than 2 pairs" if n else "no pairs", averaged])))
+            continue
+        estimate = estimator(means["mpg_a"].to_numpy(), means["mpg_b"].to_numpy(), LEVEL)
+        p = np.nan
+        if method == "paired-t":
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # equal differences: t is infinite, or 0/0
+                p = float(stats.ttest_rel(means["mpg_a"], means["mpg_b"]).pvalue)
+        row(method, estimate.value, estimate.low, estimate.high, n, p, paired_out,
+            "; ".join(filter(None, [estimate.undefined, averaged])))
+    fit, both, unused = contrast_model(runs, a, b)
+    row("mixed-model", fit.estimate, fit.low, fit.high, both, fit.p_value, unused, fit.note)
+    return rows, tuple(f"mixed model {contrast}: {w}" for w in fit.warnings)
+
+
+def _mean_interval(values) -> tuple[float, float, float]:
+    """Mean and its 95% t interval (:func:`scipy.stats.t.interval` with the standard error)."""
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return np.nan, np.nan, np.nan
+    mean = float(values.mean())
+    if values.size < 2:
+        return mean, np.nan, np.nan
+    sem = float(stats.sem(values))
+    if sem == 0:
+        return mean, mean, mean
+    low, high = stats.t.interval(LEVEL, values.size - 1, loc=mean, scale=sem)
+    return mean, float(low), float(high)
+
+
+def _nanmean(values) -> float:
+    values = np.asarray(values, dtype=float)
+    return float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() else np.nan
+
+
+def _conditions(runs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    for condition in ordered_conditions(runs["condition"].dropna().astype(str)):
+        of = runs[(runs["condition"] == condition) & runs["analyzable"]]
+        mean, low, high = _mean_interval(of["mpg"])
+        rows.append({"condition": condition, "n_runs": len(of), "n_participants": of["participant"].nunique(),
+                     "mean_mpg": mean, "ci_low": low, "ci_high": high,
+                     "sd_mpg": float(of["mpg"].std(ddof=1)) if len(of) > 1 else np.nan,
+                     "mean_rms_error_mps2": _nanmean(of["rms_error_mps2"]),
+                     "mean_saturated_share": _nanmean(of["saturated_share"])})
+    return _frame(rows, CONDITION_COLUMNS)
+
+
+def _order(runs: pd.DataFrame) -> tuple[pd.DataFrame, tuple[str, ...]]:
+    """The block-position effect (:func:`study.analysis.models.order_model`) as a table."""
+    fit, n = order_model(runs)
+    order = _frame([{"term": "position", "estimate_mpg": fit.estimate, "ci_low": fit.low, "ci_high": fit.high,
+                     "p_value": fit.p_value, "method": "mixed-model", "n_participants": n, "note": fit.note}],
+                   ORDER_COLUMNS)
+    return order, tuple(f"mixed model position (order effect): {w}" for w in fit.warnings)
+
+
+def _positions(runs: pd.DataFrame) -> pd.DataFrame:
+    rows = []
+    data = runs[runs["analyzable"] & np.isfinite(runs["position"])]
+    for position, of in data.groupby("position", sort=True):
+        mean, low, high = _mean_interval(of["mpg"])
+        rows.append({"position": int(position), "n_runs": len(of), "mean_mpg": mean, "ci_low": low, "ci_high": high,
+                     "mean_q_max_row_change": _nanmean(of["q_max_row_change"])})
+    return _frame(rows, POSITION_COLUMNS)
+
+
+def _groups(runs: pd.DataFrame, expected_groups: int | None) -> tuple[pd.DataFrame, dict]:
+    """Participants per counterbalancing group (those with analyzable runs) and a one-way ANOVA
+    of their mean mpg across groups (:func:`scipy.stats.f_oneway`)."""
+    data = runs[runs["analyzable"] & np.isfinite(runs["group"])]
+    by_participant = data.groupby("participant").agg(group=("group", lambda g: g.mode().iloc[0]),
+                                                      mpg=("mpg", "mean"))
+    rows = [{"group": int(group), "n_participants": len(of), "mean_mpg": float(of["mpg"].mean())}
+            for group, of in by_participant.groupby("group", sort=True)]
+    groups = _frame(rows, GROUP_COLUMNS)
+    counts = groups["n_participants"].tolist()
+    balanced = bool(counts) and len(set(counts)) == 1 and expected_groups in (None, len(counts))
+    test = {"method": "one-way ANOVA", "statistic": np.nan, "p_value": np.nan, "n_groups": len(counts),
+            "balanced": balanced, "expected_groups": expected_groups, "note": ""}
+    if sum(c >= 2 for c in counts) < 2:
+        test["note"] = "fewer than 2 groups with 2 or more participants"
+    else:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # participants' means equal within every group: F is not finite
+            result = stats.f_oneway(*(of["mpg"].to_numpy() for _, of in by_participant.groupby("group")))
+        test["statistic"], test["p_value"] = float(result.statistic), float(result.pvalue)
+        if not np.isfinite(test["statistic"]):
+            test["note"] = "F is not finite (participants' means do not vary within groups)"
+    if not counts:
+        test["note"] = "no counterbalancing group recorded for any analyzable run"
+    return groups, test
+
+
+def _few_steps(runs: pd.DataFrame) -> pd.DataFrame:
+    few = runs[(runs["status"] == "complete") & np.isfinite(runs["steps"]) & (runs["steps"] < MIN_RUN_STEPS)]
+    few = few[list(FEW_STEPS_COLUMNS)].reset_index(drop=True)
+    for column in ("session", "run", "steps"):
+        few[column] = few[column].astype("Int64")
+    return few
+
+
+def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups: int | None = None) -> StudyAnalysis:
+    """Every table of the analysis of ``study`` (see :class:`StudyAnalysis`; docs/design.md §12.2).
+
+    Parameters
+    ----------
+    study : StudyRuns
+        The runs read (:func:`study.analysis.runs.read_study`).
+    contrasts : sequence of (str, str)
+        The contrasts A-B, each once; a condition without runs gives undefined rows.
+    expected_groups : int, optional
+        The protocol's number of counterbalancing groups (:meth:`Protocol.groups`): the
+        groups are balanced only if that many are present, each with as many
+        participants. The runs do not name their protocol, so by default balance means
+        equal counts in the groups present.
+
+    Returns
+    -------
+    StudyAnalysis
+    """
+    runs = _prepared(study.runs)
+    rows, pairs, exclusions, notes = [], [], [], []
+    for a, b in dict.fromkeys(tuple(c) for c in contrasts):
+        contrast_pairs, contrast_exclusions = pair_runs(study.runs, a, b)
+        contrast_rows, contrast_notes = _contrast_rows(runs, contrast_pairs, a, b)
+        rows += contrast_rows
+        notes += contrast_notes
+        pairs.append(contrast_pairs)
+        exclusions.append(contrast_exclusions)
+    order, order_notes = _order(runs)
+    groups, group_test = _groups(runs, expected_groups)
+    return StudyAnalysis(
+        study=study, conditions=_conditions(runs), contrasts=_frame(rows, CONTRAST_TABLE_COLUMNS),
+        pairs=pd.concat(pairs, ignore_index=True) if pairs else _pairs_frame([]),
+        exclusions=pd.concat(exclusions, ignore_index=True) if exclusions else _exclusions_frame([]),
+        order=order, positions=_positions(runs), groups=groups, group_test=group_test, few_steps=_few_steps(runs),
+        model_notes=tuple(dict.fromkeys(notes + list(order_notes))))

@@ -1,0 +1,509 @@
+"""Every run of a lab study, read from a recordings root (docs/design.md §12.1).
+
+:func:`read_study` finds the runs ``sub-<id>/ses-<n>/[beh/]sub-<id>_ses-<n>_task-<t>_run-<r>_beh.json``
+with their ``_beh.tsv`` and makes one row per run of :data:`RUN_COLUMNS`. It only
+reads: a crashed run is read as it stands (``driverloop recover`` closes it), and a live
+run (its recorder holds the run's lock, docs/design.md §4) is listed and warned of.
+
+Where a value comes from:
+
+* the sidecar's field, when the sidecar has it (a ``null`` there is NaN: the value was
+  undefined when the run was closed);
+* else what the step log ``_beh.tsv`` honestly gives: ``steps`` its rows;
+  ``rms_error_mps2`` and ``saturated_share`` from its ``error_mps2`` and ``saturated``;
+  ``late_solves`` from ``late_solve``; and for a run closed without results (a recovered
+  run, a run ended by a signal) ``distance_m`` from the first to the last step's start
+  (``position_m``), ``fuel_ml`` the fuel of the steps in between (``fuel_ml`` is per step)
+  and ``mpg`` from both with :func:`sim.fuel.miles_per_gallon`. ``results_source`` (after
+  :data:`RUN_COLUMNS`) says which: ``sidecar``, ``beh.tsv`` or n/a;
+* else NaN.
+
+``position`` and ``practice`` are the sidecar's (recorded since issue 12). Older runs fall
+back: a run is the practice block if its block is named ``practice`` or it is its
+session's first run; ``position`` is 0 for a practice run, else its rank by run number
+among the session's experimental runs since the last practice run (1, 2, ...).
+"""
+
+import csv
+import fcntl
+import io
+import json
+import math
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from sim.fuel import miles_per_gallon
+from study.errors import InputError
+from study.lab.recorder import _read_sidecar
+
+RUN_COLUMNS = (
+    "participant", "session", "run", "block", "condition", "group", "position", "practice", "scenario", "seed",
+    "status", "recovered", "duration_s", "steps", "distance_m", "mpg", "fuel_ml", "rms_error_mps2",
+    "saturated_share", "red_violations", "collisions", "late_solves", "dropped_frames", "frame_ms_p99",
+    "q_max_row_change", "advice", "input",
+)
+"""The columns of ``runs.tsv``, one row per run (docs/design.md §12.1):
+
+* ``participant`` the BIDS label without ``sub-``; ``session``, ``run`` integers;
+* ``block``, ``condition``, ``group`` (the counterbalancing group), ``position`` (0 for
+  the practice block, then 1, 2, ... in the order the participant drove the experimental
+  blocks), ``practice`` (bool);
+* ``scenario`` and ``seed``: the lights; two runs are paired only if both are equal;
+* ``status`` (complete, aborted or running) and ``recovered`` (bool: closed by
+  ``driverloop recover``); ``duration_s`` the block's planned duration; ``steps`` the
+  step rows recorded in ``_beh.tsv``;
+* results: ``distance_m``, ``mpg``, ``fuel_ml``, ``rms_error_mps2``, ``saturated_share``,
+  ``red_violations``, ``collisions``, ``late_solves``, ``dropped_frames``, ``frame_ms_p99``;
+* ``q_max_row_change``: the estimator's largest change of a row of Q-hat over the block,
+  max_i 1/2 sum_j |Q_after[i, j] - Q_before[i, j]| (total variation), NaN when the bins
+  changed within the block (the practice block's refit) or either Q is absent;
+* ``advice`` (followable or legacy) and ``input`` (the input source's description).
+
+Values that a run does not have are NaN (``n/a`` in the TSV).
+"""
+EXTRA_COLUMNS = ("results_source",)
+"""After :data:`RUN_COLUMNS`: where ``distance_m``, ``fuel_ml`` and ``mpg`` come from
+(``sidecar``, ``beh.tsv`` for a run closed without results, or NaN when neither has them)."""
+STATUSES = ("complete", "aborted", "running")
+MAX_TABLE_BYTES = 64 * 2**20
+"""The largest step log read (64 MiB: over 200 hours of steps at the paper's 0.5 s)."""
+MAX_SIDECAR_BYTES = 16 * 2**20
+STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
+"""The step log's columns read; each is a number or ``n/a`` on every row."""
+OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
+"""Read when present (older step logs lack ``saturated``)."""
+RUN_NAME = re.compile(r"sub-([A-Za-z0-9]+)_ses-([0-9]+)_task-[A-Za-z0-9]+_run-([0-9]+)_beh\.(json|tsv)")
+DATASET_FILES = ("dataset_description.json", "participants.tsv")
+_INTS = ("session", "run", "steps")
+_NULLABLE_INTS = ("group", "position", "seed", "red_violations", "collisions", "late_solves", "dropped_frames")
+_EXPECTED = {"int": "an integer", "count": "an integer >= 0", "number": "a finite number", "text": "a string",
+             "flag": "true or false"}
+
+
+@dataclass(frozen=True)
+class RunModels:
+    """A run's Q-hat before and after its block, on the bins ``bins_mps2`` (None if absent)."""
+
+    before: np.ndarray | None
+    after: np.ndarray | None
+    bins_before_mps2: tuple[float, ...]
+    bins_after_mps2: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class StudyRuns:
+    """Every run under a recordings root.
+
+    Parameters
+    ----------
+    root : Path
+        The recordings root (``sub-*/ses-*/`` below it).
+    runs : pandas.DataFrame
+        :data:`RUN_COLUMNS`, one row per run, sorted by participant, session and run.
+    models : dict
+        (participant, session, run) -> :class:`RunModels`.
+    warnings : tuple of str
+        One line each: what is missing or doubtful but does not stop the analysis
+        (BIDS dataset files missing, as in older recordings; a live run skipped ...).
+    """
+
+    root: Path
+    runs: pd.DataFrame
+    models: dict
+    warnings: tuple[str, ...]
+
+
+def read_study(root: Path) -> StudyRuns:
+    """Every run under ``root``; InputError (one line naming the file) for no runs, a run
+    without its sidecar, a malformed sidecar or TSV.
+
+    Parameters
+    ----------
+    root : Path
+        The recordings root.
+
+    Returns
+    -------
+    StudyRuns
+        One row per run (see the module's docstring for where each value comes from),
+        the runs' Q-hat, and the warnings: BIDS dataset files missing, a group in
+        ``participants.tsv`` that disagrees with the runs', live or interrupted runs, a
+        step count that disagrees with the sidecar's.
+
+    Raises
+    ------
+    InputError
+        ``root`` is not a folder, holds no runs, or a run's sidecar or step log is missing,
+        unreadable, too large or malformed (a field of the wrong type, a ragged row, a
+        header without the columns read, a value that is not a number).
+    """
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError(f"{root}: {'is a file' if root.exists() else 'no such folder'}, expected a recordings "
+                         "root (a folder with sub-*/ses-*/ below it)")
+    sidecars = _find_runs(root)
+    if not sidecars:
+        raise InputError(f"{root}: no runs (expected sub-*/ses-*/..._beh.json)")
+    rows, models, warnings, seen = [], {}, [], {}
+    for path in sidecars:
+        row, model, notes = _read_run(path)
+        key = (row["participant"], row["session"], row["run"])
+        if key in seen:
+            raise InputError(f"{path}: a second recording of sub-{key[0]} ses-{key[1]} run {key[2]} "
+                             f"(the first is {seen[key]})")
+        seen[key] = path
+        rows.append(row)
+        models[key] = model
+        warnings.extend(notes)
+    _place_in_sessions(rows)
+    runs = _table(rows)
+    warnings = _dataset_warnings(root, runs) + warnings
+    return StudyRuns(root, runs, models, tuple(warnings))
+
+
+# -- finding the runs ------------------------------------------------------------------
+def _find_runs(root: Path) -> list[Path]:
+    """The sidecars below ``sub-*/ses-*/`` (any depth, symlinked folders not followed);
+    InputError for a step log without its sidecar."""
+    sidecars = []
+    for session in sorted(p for p in root.glob("sub-*/ses-*") if p.is_dir()):
+        for folder, subfolders, files in os.walk(session, onerror=_unreadable):
+            subfolders.sort()
+            for name in sorted(files):
+                if name.endswith("_beh.tsv") and "_task-" in name and "_run-" in name:
+                    sidecar = Path(folder) / (name[: -len("_beh.tsv")] + "_beh.json")
+                    if not (sidecar.exists() or sidecar.is_symlink()):
+                        raise InputError(f"{Path(folder) / name}: the run's sidecar is missing (expected "
+                                         f"{sidecar.name} beside it)")
+            names = set(files) | set(subfolders)  # a sidecar that is a folder is refused when read
+            sidecars.extend(Path(folder) / n for n in sorted(names)
+                            if n.endswith("_beh.json") and "_task-" in n and "_run-" in n)
+    return sidecars
+
+
+def _unreadable(exc: OSError) -> None:
+    raise InputError(f"{exc.filename}: cannot be read ({exc.strerror or exc}); its runs would be missed")
+
+
+def _entities(path: Path) -> tuple[str, int, int]:
+    """(participant, session, run) from a run's file name, which must agree with its folders."""
+    match = RUN_NAME.fullmatch(path.name)
+    if match is None:
+        raise InputError(f"{path}: not a run's file name (expected sub-<label>_ses-<number>_task-<name>_"
+                         "run-<number>_beh.json)")
+    participant, session, run = match[1], int(match[2]), int(match[3])
+    folders = [p.name for p in path.parents]
+    if f"sub-{participant}" not in folders or not any(re.fullmatch(r"ses-0*" + str(session), f) for f in folders):
+        raise InputError(f"{path}: the file name's sub-{participant} ses-{session} is not its folders'")
+    return participant, session, run
+
+
+# -- one run ---------------------------------------------------------------------------
+def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
+    participant, session, run = _entities(path)
+    sidecar = _sidecar(path)
+    table = Path(str(path)[: -len("_beh.json")] + "_beh.tsv")
+    _check_table(table)
+    notes, state = [], "closed"
+    if sidecar.get("status") == "running":
+        state, sidecar, steps = _read_running(path, table, sidecar)
+    else:
+        steps = _read_steps(table, running=False)
+    get = _Fields(path, sidecar)
+    for name, value, kind in (("participant", participant, "text"), ("session", session, "int"),
+                              ("run", run, "int")):
+        if get(name, kind) not in (None, value):
+            raise InputError(f"{path}: field {name} is {_shown(sidecar[name])}, but the file name says {value}")
+    status = get("status", "text", required=True)
+    if status not in STATUSES:
+        raise InputError(f"{path}: field status is {_shown(status)}, expected one of {', '.join(STATUSES)}")
+    if state == "live":
+        notes.append(f"{path}: a live run (still being recorded by pid {sidecar.get('recorder_pid', '?')}): "
+                     "listed as running and left alone; analyze again when its session has ended")
+    elif state == "interrupted":
+        notes.append(f"{path}: an interrupted run (status running, its recorder is gone): listed as running; "
+                     "driverloop recover closes it as aborted")
+    recorded_rows = get("beh_rows", "count")
+    if status != "running" and recorded_rows is not None and recorded_rows != len(steps):
+        notes.append(f"{table}: {len(steps)} step rows, but its sidecar says beh_rows {recorded_rows}")
+    before, bins_before = _profile(path, sidecar, "profile_before")
+    after, bins_after = _profile(path, sidecar, "profile_after")
+    row = {
+        "participant": participant, "session": session, "run": run,
+        "block": get("block", "text", required=True), "condition": get("condition", "text", required=True),
+        "group": get("group", "int"), "position": get("position", "count"), "practice": get("practice", "flag"),
+        "scenario": get("scenario", "text"), "seed": get("seed", "count"), "status": status,
+        "recovered": sidecar.get("recovered") not in (None, False), "duration_s": get("duration_s", "number"),
+        "steps": len(steps), **_results(get, steps),
+        "rms_error_mps2": get.or_else("rms_error_mps2", "number", lambda: _rms(steps["error_mps2"])),
+        "saturated_share": get.or_else("saturated_share", "number", lambda: _mean(steps.get("saturated"))),
+        "red_violations": get("red_violations", "count"), "collisions": get("collisions", "count"),
+        "late_solves": get.or_else("late_solves", "count", lambda: _total(steps.get("late_solve"))),
+        "dropped_frames": get("dropped_frames", "count"), "frame_ms_p99": get("frame_ms_p99", "number"),
+        "q_max_row_change": q_max_row_change(before, after, bins_before, bins_after),
+        "advice": get("advice", "text"), "input": _input(path, sidecar.get("input")),
+    }
+    return row, RunModels(before, after, bins_before, bins_after), notes
+
+
+def _sidecar(path: Path) -> dict:
+    try:
+        size = path.stat().st_size
+    except OSError:
+        size = 0  # _read_sidecar names what is wrong
+    if size > MAX_SIDECAR_BYTES:
+        raise InputError(f"{path}: more than {MAX_SIDECAR_BYTES:,} bytes, the largest sidecar analyze reads")
+    return _read_sidecar(path)
+
+
+def _read_running(path: Path, table: Path, sidecar: dict) -> tuple[str, dict, pd.DataFrame]:
+    """A run whose sidecar says running: ``live`` while its recorder holds the lock, else
+    ``interrupted`` (or ``closed`` if it closed meanwhile), read under a shared lock."""
+    try:
+        handle = open(table, "rb")
+    except OSError as exc:
+        raise InputError(f"{table}: the run's step log cannot be read ({exc.strerror or exc})") from None
+    with handle:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return "live", sidecar, _read_steps(table, running=True)
+        sidecar = _sidecar(path)  # again, under the lock: it may have closed meanwhile
+        running = sidecar.get("status") == "running"
+        return ("interrupted" if running else "closed"), sidecar, _read_steps(table, running=running)
+
+
+class _Fields:
+    """A sidecar's fields, type-checked: InputError naming the file and the field."""
+
+    def __init__(self, path: Path, sidecar: dict):
+        self.path, self.sidecar = path, sidecar
+
+    def __call__(self, name: str, kind: str, required: bool = False):
+        value = self.sidecar.get(name)
+        if value is None:
+            if required:
+                raise InputError(f"{self.path}: field {name} is missing (expected {_EXPECTED[kind]})")
+            return None
+        integer = isinstance(value, int) and not isinstance(value, bool)
+        ok = {"int": integer, "count": integer and value >= 0, "text": isinstance(value, str),
+              "flag": isinstance(value, bool), "number": _is_number(value)}[kind]
+        if not ok:
+            raise InputError(f"{self.path}: field {name} is {_shown(value)}, expected {_EXPECTED[kind]}")
+        return value
+
+    def or_else(self, name: str, kind: str, compute):
+        """The field if the sidecar has it (``null``: undefined), else ``compute()``."""
+        return self(name, kind) if name in self.sidecar else compute()
+
+
+def _shown(value) -> str:
+    text = json.dumps(value, default=str)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _results(get: _Fields, steps: pd.DataFrame) -> dict:
+    """distance_m, fuel_ml, mpg and their source: the sidecar's, else the step log's."""
+    if "distance_m" in get.sidecar and "fuel_ml" in get.sidecar:
+        distance, fuel, mpg = get("distance_m", "number"), get("fuel_ml", "number"), get("mpg", "number")
+        return {"distance_m": distance, "fuel_ml": fuel, "mpg": mpg, "results_source": "sidecar"}
+    position, fuel = steps["position_m"].to_numpy(float), steps["fuel_ml"].to_numpy(float)
+    if len(steps) < 2 or not (np.isfinite(position[[0, -1]]).all() and np.isfinite(fuel[:-1]).all()):
+        return {"distance_m": math.nan, "fuel_ml": math.nan, "mpg": math.nan, "results_source": None}
+    distance, used = float(position[-1] - position[0]), float(fuel[:-1].sum())
+    return {"distance_m": distance, "fuel_ml": used, "mpg": miles_per_gallon(distance, used),
+            "results_source": "beh.tsv"}
+
+
+def _rms(values: pd.Series) -> float:
+    x = values.dropna().to_numpy(float)
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+
+
+def _mean(values: pd.Series | None) -> float:
+    x = np.array([]) if values is None else values.dropna().to_numpy(float)
+    return float(np.mean(x)) if x.size else math.nan
+
+
+def _total(values: pd.Series | None):
+    return None if values is None else int(values.fillna(0).sum())
+
+
+def _input(path: Path, value) -> str | None:
+    """The input source's description in a few words (``synthetic keyboard (ramp)``)."""
+    if value is None or isinstance(value, str):
+        return value
+    if not isinstance(value, dict):
+        raise InputError(f"{path}: field input is {_shown(value)}, expected an object or a string")
+    words = [str(value[k]) for k in ("device", "driver", "name", "mode") if isinstance(value.get(k), str)]
+    mode = value.get("keyboard_mode")
+    return " ".join(words) + (f" ({mode})" if isinstance(mode, str) else "")
+
+
+def _profile(path: Path, sidecar: dict, name: str) -> tuple[np.ndarray | None, tuple[float, ...]]:
+    """A profile's Q (a square matrix of finite numbers) and its bins, or (None, ())."""
+    profile = sidecar.get(name)
+    if profile is None:
+        return None, ()
+    if not isinstance(profile, dict):
+        raise InputError(f"{path}: field {name} is {_shown(profile)}, expected an object with Q and bins_mps2")
+    bins = profile.get("bins_mps2", [])
+    if not (isinstance(bins, list) and all(_is_number(b) for b in bins)):
+        raise InputError(f"{path}: field {name}.bins_mps2 is {_shown(bins)}, expected a list of finite numbers")
+    q = profile.get("Q")
+    if q is None:
+        return None, tuple(float(b) for b in bins)
+    n = len(q) if isinstance(q, list) else 0
+    if not (n and all(isinstance(r, list) and len(r) == n and all(_is_number(x) for x in r) for r in q)):
+        raise InputError(f"{path}: field {name}.Q is {_shown(q)}, expected a square matrix of finite numbers")
+    if bins and len(bins) != n:
+        raise InputError(f"{path}: field {name}.Q is {n}x{n}, but its bins_mps2 has {len(bins)} values")
+    return np.array(q, dtype=float), tuple(float(b) for b in bins)
+
+
+def _is_number(x) -> bool:
+    """A finite JSON number (an integer too large for a float is not)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
+    try:
+        return math.isfinite(float(x))
+    except OverflowError:
+        return False
+
+
+def q_max_row_change(before: np.ndarray | None, after: np.ndarray | None, bins_before_mps2: tuple[float, ...],
+                     bins_after_mps2: tuple[float, ...]) -> float:
+    """max_i 1/2 sum_j |after[i, j] - before[i, j]|, the largest total-variation change of a
+    row of Q-hat; NaN when either is absent or the bins changed (docs/design.md §12.1)."""
+    if before is None or after is None or before.shape != after.shape:
+        return math.nan
+    if len(bins_before_mps2) != len(bins_after_mps2) or not np.allclose(bins_before_mps2, bins_after_mps2,
+                                                                        rtol=0.0, atol=1e-12):
+        return math.nan
+    return float(0.5 * np.abs(after - before).sum(axis=1).max())
+
+
+# -- the step log ----------------------------------------------------------------------
+def _check_table(path: Path) -> None:
+    if not (path.exists() or path.is_symlink()):
+        raise InputError(f"{path}: the run's step log is missing (its sidecar is there)")
+    if not path.is_file():
+        raise InputError(f"{path}: not a run's step log (expected a file, found "
+                         f"{'a folder' if path.is_dir() else 'something else'})")
+
+
+def _read_steps(path: Path, running: bool) -> pd.DataFrame:
+    """The step log's columns read (:data:`STEP_COLUMNS`, and :data:`OPTIONAL_STEP_COLUMNS`
+    present), as numbers. A running run's unfinished last line is left out; an empty file
+    (a crash before its header) has no steps."""
+    try:
+        with open(path, "rb") as handle:
+            data = handle.read(MAX_TABLE_BYTES + 1)
+    except OSError as exc:
+        raise InputError(f"{path}: the run's step log cannot be read ({exc.strerror or exc})") from None
+    if len(data) > MAX_TABLE_BYTES:
+        raise InputError(f"{path}: more than {MAX_TABLE_BYTES:,} bytes, the largest step log analyze reads")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a step log (not UTF-8 text, at byte {exc.start})") from None
+    if running and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]  # the line being written (or cut off by the crash)
+    lines = text.split("\n")
+    if lines[-1] == "":
+        lines.pop()
+    if not lines:
+        return pd.DataFrame({c: pd.Series(dtype=float) for c in STEP_COLUMNS})
+    header = lines[0].rstrip("\r").split("\t")
+    missing = [c for c in STEP_COLUMNS if c not in header]
+    if missing:
+        raise InputError(f"{path}: not a step log (its header lacks {', '.join(missing)}; expected driverloop's "
+                         "tab-separated columns onset_s, block, condition, step, position_m, ...)")
+    if len(set(header)) < len(header):
+        repeated = next(c for c in header if header.count(c) > 1)
+        raise InputError(f"{path}: not a step log (its header names {repeated} twice)")
+    for number, line in enumerate(lines[1:], start=2):
+        fields = line.count("\t") + 1
+        if fields != len(header):
+            raise InputError(f"{path}: line {number} has {fields} fields, its header {len(header)} (a ragged row)")
+    used = [c for c in (*STEP_COLUMNS, *OPTIONAL_STEP_COLUMNS) if c in header]
+    steps = pd.read_csv(io.StringIO("\n".join(lines) + "\n"), sep="\t", usecols=used, dtype=str,
+                        keep_default_na=False, na_values=["n/a", ""], quoting=csv.QUOTE_NONE)
+    for column in used:
+        numbers = pd.to_numeric(steps[column].str.strip(), errors="coerce")
+        bad = steps[column].notna() & ~np.isfinite(numbers.astype(float))
+        if bad.any():
+            index = int(np.flatnonzero(bad.to_numpy())[0])
+            raise InputError(f"{path}: line {index + 2}, column {column}: {_shown(steps[column].iloc[index])} is "
+                             "not a number (expected a finite number or n/a)")
+        steps[column] = numbers.astype(float)
+    return steps
+
+
+# -- the study -------------------------------------------------------------------------
+def _place_in_sessions(rows: list[dict]) -> None:
+    """Fill ``practice`` and ``position`` where the sidecar lacks them (see the module's docstring)."""
+    sessions = {}
+    for row in rows:
+        sessions.setdefault((row["participant"], row["session"]), []).append(row)
+    for session_rows in sessions.values():
+        session_rows.sort(key=lambda r: r["run"])
+        first, since_practice = session_rows[0]["run"], 0
+        for row in session_rows:
+            if row["practice"] is None:
+                row["practice"] = (row["position"] == 0 if row["position"] is not None
+                                   else row["block"] == "practice" or row["run"] == first)
+            since_practice = 0 if row["practice"] else since_practice + 1
+            if row["position"] is None:
+                row["position"] = since_practice
+
+
+def _table(rows: list[dict]) -> pd.DataFrame:
+    runs = pd.DataFrame(rows, columns=[*RUN_COLUMNS, *EXTRA_COLUMNS])
+    runs = runs.sort_values(["participant", "session", "run"], kind="stable").reset_index(drop=True)
+    for column in _INTS:
+        runs[column] = runs[column].astype("int64")
+    for column in _NULLABLE_INTS:
+        runs[column] = runs[column].astype("Int64")
+    for column in ("practice", "recovered"):
+        runs[column] = runs[column].astype(bool)
+    floats = [c for c in RUN_COLUMNS if c not in (*_INTS, *_NULLABLE_INTS, "practice", "recovered")
+              and c not in ("participant", "block", "condition", "scenario", "status", "advice", "input")]
+    runs[floats] = runs[floats].astype(float)
+    return runs
+
+
+def _dataset_warnings(root: Path, runs: pd.DataFrame) -> list[str]:
+    """The BIDS dataset files missing at the root, and groups that disagree with participants.tsv."""
+    notes = [f"{root / name} is missing: not a BIDS dataset (recordings made before driverloop wrote it); "
+             "driverloop session writes it" for name in DATASET_FILES if not (root / name).is_file()]
+    path = root / "participants.tsv"
+    if not path.is_file():
+        return notes
+    try:
+        if path.stat().st_size > MAX_TABLE_BYTES:
+            return notes + [f"{path}: too large to read; its groups were not checked"]
+        listed = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False, na_values=["n/a"])
+    except (OSError, ValueError, pd.errors.ParserError) as exc:
+        return notes + [f"{path}: cannot be read ({type(exc).__name__}); its groups were not checked"]
+    if "participant_id" not in listed:
+        return notes + [f"{path}: has no participant_id column; its groups were not checked"]
+    if "group" not in listed:
+        return notes
+    groups = dict(zip(listed["participant_id"].str.strip(), listed["group"]))
+    for participant, theirs in runs.groupby("participant", sort=True)["group"]:
+        label = f"sub-{participant}"
+        if label not in groups:
+            notes.append(f"{path}: lacks {label}, whose runs are recorded")
+            continue
+        recorded = sorted({int(g) for g in theirs.dropna()})
+        listed_group = groups[label]
+        if recorded and isinstance(listed_group, str) and [listed_group.strip()] != [str(g) for g in recorded]:
+            notes.append(f"{path}: {label}'s group is {listed_group.strip()}, but its runs' sidecars say "
+                         f"{', '.join(map(str, recorded))}")
+    return notes
