@@ -60,6 +60,14 @@ def test_a_headless_session_records_every_block_in_the_counterbalanced_order(ses
         assert s["input"]["driver"] == "markov:over-correcting" and s["participant"] == "P04"
 
 
+def test_each_runs_sidecar_records_its_position_in_the_session_and_whether_it_is_the_practice(session):
+    out, _ = session
+    first = [s for s in runs(out / "sub-P04" / "ses-1") if s["run"] <= 4]
+    assert [(s["block"] == "practice", s["position"], s["practice"]) for s in first] == [
+        (True, 0, True), (False, 1, False), (False, 2, False), (False, 3, False)]
+    assert not any("error_scale" in s for s in first)  # no effect planted: the sidecar is as before
+
+
 def test_the_step_log_holds_the_contract_columns_and_the_measured_error(session):
     out, _ = session
     beh = pd.read_csv(out / "sub-P04" / "ses-1" / "sub-P04_ses-1_task-ecodrive_run-2_beh.tsv", sep="\t")
@@ -131,6 +139,7 @@ def test_a_second_session_run_never_overwrites_the_first(session):
                  "--out", str(out)]) == 0
     assert {p.name: p.read_bytes() for p in folder.glob("*_run-1_*")} == before
     assert len(runs(folder)) == 8
+    assert [s["position"] for s in runs(folder) if s["run"] > 4] == [0, 1, 2, 3]  # a new session's order
     second = load_profile(folder / "sub-P04_ses-1_profile-2.json")  # from this invocation's blocks only
     assert second.sources == [str(folder / f"sub-P04_ses-1_task-ecodrive_run-{r}_beh.tsv") for r in (6, 7, 8)]
 
@@ -249,3 +258,26 @@ def test_a_sigkill_loses_at_most_the_last_second_and_recover_makes_the_run_fitab
     assert json.loads(sidecar.read_text())["status"] == "aborted"
     assert main(["fit", str(tmp_path / "sub-P05"), "--bins", "-0.3,-0.15,0,0.15,0.3", "-o",
                  str(tmp_path / "p.json")]) == 0
+
+
+def test_a_planted_error_scale_reaches_the_participant_of_its_conditions_blocks_and_their_sidecars(tmp_path,
+                                                                                                 monkeypatch):
+    path = tmp_path / "two.toml"
+    path.write_text('counterbalance = "fixed"\nlead_vehicle_gap_m = 0.0\n'
+                    '[practice]\nname = "practice"\ncondition = "none"\nduration_s = 2.0\n'
+                    '[[blocks]]\nname = "b"\ncondition = "none"\nduration_s = 2.0\n'
+                    '[[blocks]]\nname = "c"\ncondition = "passive"\nduration_s = 2.0\n')
+    protocol = load_protocol(str(path))
+    made, real = [], lab_session.make_participant
+    monkeypatch.setattr(lab_session, "make_participant",
+                        lambda *args, **kwargs: made.append(kwargs["error_scale"]) or real(*args, **kwargs))
+    live = LiveSettings(realtime=False, population_profile=protocol.population_profile,
+                        planner_settings=protocol.planner_settings, advice=protocol.advice,
+                        preview_s=protocol.preview_s)
+    lab_session.run_session(lab_session.SessionOptions(
+        participant="P08", session=1, out=tmp_path / "lab", protocol=protocol, protocol_source=str(path),
+        headless=True, synthetic="pedal", input_kind="keyboard", device=0, calibration_file=tmp_path / "none.json",
+        duration_s=None, live=live, error_scale=(("passive", 2.5),)))
+    sidecars = runs(tmp_path / "lab" / "sub-P08" / "ses-1")
+    assert made == [1.0, 1.0, 2.5]
+    assert [(s["condition"], s["error_scale"]) for s in sidecars] == [("none", 1.0), ("none", 1.0), ("passive", 2.5)]

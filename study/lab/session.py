@@ -30,6 +30,7 @@ from drivermodel.synthetic import MarkovDriver
 from sim import software_version
 from study.errors import InputError, Terminated
 from study.lab.calibration import load_calibrations
+from study.lab.dataset import record_participant
 from study.lab.hud import Hud
 from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
@@ -71,6 +72,10 @@ class SessionOptions:
     fullscreen : bool
     keyboard_mode : str
         ``ramp`` or ``lever``: the keyboard's pedals, a person's or a synthetic keyboard participant's.
+    error_scale : tuple of (str, float)
+        A planted effect for testing an analysis (docs/design.md §12.5): (condition,
+        factor) pairs; a synthetic HUD participant's errors are multiplied by factor in
+        that condition's blocks (1 in the others).
     """
 
     participant: str
@@ -88,6 +93,7 @@ class SessionOptions:
     window: tuple[int, int] = (1280, 720)
     fullscreen: bool = False
     keyboard_mode: str = "ramp"
+    error_scale: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -122,6 +128,12 @@ def run_session(options: SessionOptions) -> SessionResult:
     ``aborted`` and the profile is fitted from what was driven. Anything else that ends
     it (Ctrl-C, SIGTERM, a failure) marks the open run ``aborted``, ends the planner
     process and propagates.
+
+    Before the first run is opened the participant is listed in the root's BIDS dataset
+    files (:func:`study.lab.dataset.record_participant`), so that a session that ends
+    early is listed too. Each run's sidecar records its ``position`` in the session (0
+    for the practice block, then 1, 2, ... in the order driven) and whether it is the
+    ``practice``.
     """
     if options.headless:
         os.environ["SDL_VIDEODRIVER"] = "dummy"
@@ -137,6 +149,7 @@ def run_session(options: SessionOptions) -> SessionResult:
                                   load_scenario(protocol.practice.scenario).world.step_s,
                                   personal=options.live.advice == "followable",
                                   population_name=population.driver_id)
+    record_participant(options.out, options.participant, group, software_version())
     folder = session_folder(options.out, options.participant, options.session)
     hud = Hud(options.window, options.fullscreen)
     planner = PlannerProcess()
@@ -150,14 +163,16 @@ def run_session(options: SessionOptions) -> SessionResult:
             learner.end_run()  # transitions are counted within a block, never across its start
             drive = None
             recorder = open_run = RunRecorder(folder, options.participant, options.session, run, {
-                "block": block.name, "condition": block.condition, "group": group, "participant_number": number,
+                "block": block.name, "condition": block.condition, "position": index, "practice": index == 0,
+                "group": group, "participant_number": number,
                 "protocol": protocol.name, "protocol_source": options.protocol_source, "scenario": block.scenario,
                 "seed": block.seed, "duration_s": block.duration_s, "software_version": software_version(),
                 "input": source.describe(), "keyboard_mode": _keyboard_mode(options), "realtime": options.live.realtime,
                 "frame_rate": options.live.frame_rate, "population_profile": population.driver_id,
                 "advice": options.live.advice,
                 "preview_s": options.live.preview_s if options.live.advice == "followable" else None,
-                "profile_before": _profile_state(learner)})
+                "profile_before": _profile_state(learner),
+                **({"error_scale": _error_scale(options, block)} if options.error_scale else {})})
             drive = BlockDrive(block, scenario, source, hud, recorder, learner, options.live,
                                protocol.lead_vehicle_gap_m)
             _show(hud, options, block.name, [block.instructions or "Follow the advice.", "Preparing the advice..."],
@@ -215,7 +230,8 @@ def make_source(options: SessionOptions, block, scenario, number: int):
     """The input source of this block (a fresh synthetic driver per block, seeded by block)."""
     vehicle = scenario.world.vehicle
     if options.synthetic in PARTICIPANT_KINDS:
-        return make_participant(options.synthetic, number, options.keyboard_mode, vehicle, seed=block.seed)
+        return make_participant(options.synthetic, number, options.keyboard_mode, vehicle, seed=block.seed,
+                                error_scale=_error_scale(options, block))
     if options.synthetic:
         kind, _, name = options.synthetic.partition(":")
         rng = np.random.default_rng([number, block.seed, 5])
@@ -229,6 +245,11 @@ def make_source(options: SessionOptions, block, scenario, number: int):
     if options.input_kind == "joystick":
         return _joystick(options)
     return KeyboardInput(mode=options.keyboard_mode)
+
+
+def _error_scale(options: SessionOptions, block) -> float:
+    """The planted factor of this block's condition (1: none planted)."""
+    return dict(options.error_scale).get(block.condition, 1.0)
 
 
 def _keyboard_mode(options: SessionOptions) -> str | None:

@@ -1,0 +1,336 @@
+"""The BIDS dataset files at a recordings root (docs/design.md §12.4).
+
+``driverloop session`` records runs in ``sub-<id>/ses-<n>/`` (:mod:`study.lab.recorder`);
+at the start of every session, before its first run is opened, :func:`record_participant`
+creates or updates the files that make the root a BIDS dataset:
+
+* ``dataset_description.json``: ``Name``, ``BIDSVersion``, ``DatasetType`` and
+  ``GeneratedBy`` (driverloop and the newest version that recorded). Written whole
+  once; afterwards only driverloop's ``GeneratedBy`` entry is touched, so a
+  researcher's edits of other keys (authors, licence, ...) are kept.
+* ``participants.tsv``: ``participant_id`` (``sub-<label>``) and ``group`` (the
+  counterbalancing group), one row per participant, sorted by label (``sub-P2`` before
+  ``sub-P10``). A participant already listed keeps their row, and columns a researcher
+  added are kept (``n/a`` for new rows). Nothing else about a participant is written:
+  no names, only the label.
+* ``participants.json``: the columns' descriptions.
+* ``README.md``: a stub naming the task, the layout and how to analyse it, written
+  only if the root has no README of any kind.
+* ``.bidsignore``: the files driverloop writes that BIDS does not define
+  (:data:`BIDS_IGNORED`); patterns a researcher added are kept.
+
+Every file is replaced atomically (:func:`sim.files.write_text_atomically`), and the
+read-modify-write holds an exclusive ``flock`` on :data:`LOCK_NAME` at the root, so
+that sessions recording at the same time on one root never lose each other's rows.
+Everything is read and checked before anything is written: a malformed existing file,
+or a participant listed in another group, is an :class:`InputError` naming the file,
+with nothing recorded.
+"""
+
+import fcntl
+import json
+import os
+import re
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+from sim.files import write_json_atomically, write_text_atomically
+from study.errors import InputError
+from study.lab.protocol import participant_label
+
+DATASET_NAME = "driverloop eco-driving lab recordings"
+BIDS_VERSION = "1.9.0"
+"""The BIDS version the root's files follow (sessions, ``beh`` data with events, ``GeneratedBy``
+and a ``README.md`` are all defined by 1.9.0)."""
+GENERATOR = "driverloop"
+GENERATOR_DESCRIPTION = ("driverloop session: eco-driving advice on a simulated car's head-up display, "
+                         "one run per block of the protocol")
+DESCRIPTION_FILE = "dataset_description.json"
+PARTICIPANTS_FILE = "participants.tsv"
+PARTICIPANTS_SIDECAR = "participants.json"
+README_FILE = "README.md"
+README_NAMES = ("README", "README.md", "README.rst", "README.txt")
+"""The names BIDS allows a README under: with any of them present none is written."""
+BIDSIGNORE_FILE = ".bidsignore"
+LOCK_NAME = ".driverloop.lock"
+"""The lock file of :func:`record_participant`: a dotfile, which BIDS tools do not index."""
+BIDS_IGNORED = ("*_frames.tsv", "*_profile*.json", LOCK_NAME)
+"""Files driverloop writes that BIDS does not define: each run's per-frame log, the
+participant's fitted profiles (``_profile.json``, ``_profile-2.json``, ...) and the lock."""
+REQUIRED_FILES = (DESCRIPTION_FILE, PARTICIPANTS_FILE)
+"""The dataset files an analysis expects at the root (:func:`missing_dataset_files`)."""
+PARTICIPANT_COLUMNS = ("participant_id", "group")
+COLUMN_DESCRIPTIONS = {
+    "participant_id": {"Description": "the participant's label, sub-<label> (driverloop session --participant); "
+                                      "no names or other identifying data are recorded"},
+    "group": {"Description": "counterbalancing group (row of the protocol's Williams square)"},
+}
+PARTICIPANT_ID = re.compile(r"sub-[0-9A-Za-z]+")
+NOT_APPLICABLE = "n/a"
+
+
+def record_participant(root: Path, participant: str, group: int, software_version: str) -> None:
+    """List ``participant`` in the dataset at ``root``, creating its dataset files if missing.
+
+    Parameters
+    ----------
+    root : Path
+        The recordings root (``driverloop session --out``); created if missing.
+    participant : str
+        The participant's label (``P07``; the row is ``sub-P07``).
+    group : int
+        Their counterbalancing group.
+    software_version : str
+        The driverloop version recording: ``dataset_description.json``'s ``GeneratedBy``
+        names the newest version that recorded.
+
+    Raises
+    ------
+    InputError
+        An existing dataset file is malformed, or ``participants.tsv`` lists the
+        participant in another group. Nothing is recorded then.
+    """
+    root = Path(root)
+    participant_label(participant)
+    root.mkdir(parents=True, exist_ok=True)
+    with _locked(root / LOCK_NAME):
+        description_path = root / DESCRIPTION_FILE
+        description = _read_json_object(description_path, "dataset description")
+        _check_generated_by(description_path, description)
+        sidecar_path = root / PARTICIPANTS_SIDECAR
+        sidecar = _read_json_object(sidecar_path, "participants sidecar")
+        table_path = root / PARTICIPANTS_FILE
+        table = _read_participants(table_path)
+        rows = _with_participant(table_path, table, participant, group)
+        ignore_path = root / BIDSIGNORE_FILE
+        ignored = _read_text(ignore_path, "BIDS ignore file") or ""
+        # everything read and checked: now written, each file atomically and only if it changes
+        described = _described(description, software_version)
+        if described != description:
+            write_json_atomically(description_path, described, indent=2, allow_nan=False)
+        columns = {**COLUMN_DESCRIPTIONS, **(sidecar or {})}
+        if columns != sidecar:
+            write_json_atomically(sidecar_path, columns, indent=2, allow_nan=False)
+        if rows != table:
+            header, body = rows
+            write_text_atomically(table_path, "".join("\t".join(row) + "\n" for row in (header, *body)))
+        if not any((root / name).exists() for name in README_NAMES):
+            write_text_atomically(root / README_FILE, readme_text())
+        patterns = {line.strip() for line in ignored.splitlines()}
+        missing = [p for p in BIDS_IGNORED if p not in patterns]
+        if missing:  # appended: a researcher's patterns and comments are kept
+            kept = ignored if not ignored or ignored.endswith("\n") else ignored + "\n"
+            write_text_atomically(ignore_path, kept + "".join(f"{p}\n" for p in missing))
+
+
+def missing_dataset_files(root: Path) -> list[str]:
+    """The names of the dataset files of :data:`REQUIRED_FILES` missing at ``root``.
+
+    Recordings made before driverloop wrote them lack them: an analysis warns.
+    """
+    return [name for name in REQUIRED_FILES if not (Path(root) / name).is_file()]
+
+
+def readme_text() -> str:
+    """The README stub: the task, the layout, how to analyse (nothing about any participant)."""
+    return f"""# {DATASET_NAME}
+
+Recorded by `driverloop session` (task `ecodrive`): a participant drives a simulated car
+through signalised intersections, with eco-driving advice shown on a head-up display.
+Each session is a practice block and then the protocol's experimental blocks
+(conditions `none`, `passive`, `personalised`, `paper-smpc`) in a counterbalanced order.
+
+## Layout
+
+- `participants.tsv`: one row per participant, `participant_id` and the counterbalancing
+  `group` (described in `participants.json`). Only labels are recorded, never names.
+- `sub-<label>/ses-<n>/sub-<label>_ses-<n>_task-ecodrive_run-<r>_*`: one run per block:
+  - `_beh.tsv`: one row per control step (speed, advice, applied control, fuel);
+  - `_events.tsv`: what happened during the block (lights, pauses, the end);
+  - `_beh.json`: the run's sidecar: block, condition, position in the session, seed,
+    status (`complete`, `aborted`, or `running` while recorded) and the block's results;
+  - `_frames.tsv`: one row per displayed frame (not a BIDS file; see `.bidsignore`).
+- `sub-<label>/ses-<n>/sub-<label>_ses-<n>_profile*.json`: the participant's fitted
+  driver profile (not a BIDS file).
+
+## Analysis
+
+    driverloop recover ROOT          # close the runs a crash left open, as aborted
+    driverloop analyze ROOT --out RESULTS
+
+writes the runs table, the conditions' fuel economy, the contrasts between conditions
+with their intervals, a report and figures (see `driverloop analyze --help`).
+"""
+
+
+@contextmanager
+def _locked(path: Path):
+    """Hold an exclusive ``flock`` on ``path`` (created if missing) for the block's duration."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot lock the dataset's files ({exc.strerror or exc}); "
+                         "nothing was recorded") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def _read_text(path: Path, what: str) -> str | None:
+    """``path``'s text, None if it does not exist, InputError naming it if it cannot be read."""
+    try:
+        return path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        return None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a readable {what} (not UTF-8 text); nothing was recorded") from None
+    except OSError as exc:
+        raise InputError(f"{path}: not a readable {what} ({exc.strerror or type(exc).__name__}); "
+                         "nothing was recorded") from None
+
+
+def _read_json_object(path: Path, what: str) -> dict | None:
+    """A JSON object from ``path`` (None if missing); InputError naming it if it is not one."""
+    text = _read_text(path, what)
+    if text is None:
+        return None
+    try:
+        document = json.loads(text, parse_constant=_no_constant)
+    except _NotStrictJson as exc:
+        raise InputError(f"{path}: not a readable {what} (not JSON: {exc} is not a JSON number); "
+                         "nothing was recorded") from None
+    except RecursionError:
+        raise InputError(f"{path}: not a {what} (nested too deep); nothing was recorded") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not a readable {what} (not JSON: {exc}); nothing was recorded") from None
+    except ValueError:  # an integer over Python's integer-string conversion limit
+        raise InputError(f"{path}: not a readable {what} (a number with more than "
+                         f"{sys.get_int_max_str_digits()} digits); nothing was recorded") from None
+    if not isinstance(document, dict):
+        raise InputError(f"{path}: not a {what} (expected a JSON object); nothing was recorded")
+    return document
+
+
+class _NotStrictJson(Exception):
+    """NaN or Infinity in a file: Python's json reads them, BIDS readers (and a strict rewrite) do not."""
+
+
+def _no_constant(name: str):
+    raise _NotStrictJson(name)
+
+
+def _check_generated_by(path: Path, description: dict | None) -> None:
+    generated = (description or {}).get("GeneratedBy", [])
+    if not (isinstance(generated, list) and all(isinstance(g, dict) for g in generated)):
+        raise InputError(f"{path}: GeneratedBy: expected a list of objects (BIDS); nothing was recorded")
+
+
+def _described(description: dict | None, software_version: str) -> dict:
+    """The dataset description with driverloop's ``GeneratedBy`` entry at the newest version."""
+    entry = {"Name": GENERATOR, "Version": software_version, "Description": GENERATOR_DESCRIPTION}
+    if description is None:
+        return {"Name": DATASET_NAME, "BIDSVersion": BIDS_VERSION, "DatasetType": "raw", "GeneratedBy": [entry]}
+    generated = [dict(g) for g in description.get("GeneratedBy", [])]
+    ours = [g for g in generated if g.get("Name") == GENERATOR]
+    if not ours:
+        generated.append(entry)
+    elif _newer(software_version, ours[0].get("Version")):
+        ours[0]["Version"] = software_version
+    # a key the researcher removed that BIDS requires comes back; every other key is theirs
+    return {"Name": DATASET_NAME, "BIDSVersion": BIDS_VERSION, **description, "GeneratedBy": generated}
+
+
+def _newer(version: str, than) -> bool:
+    """Whether ``version`` is newer than ``than`` (by release numbers; any change if either has none)."""
+    if not isinstance(than, str):
+        return True
+    mine, theirs = _release(version), _release(than)
+    if mine is None or theirs is None:
+        return version != than
+    return mine > theirs
+
+
+def _release(version: str) -> tuple[int, ...] | None:
+    match = re.match(r"v?([0-9]+(?:\.[0-9]+)*)", version)
+    if match is None:
+        return None
+    numbers = [int(n) for n in match[1].split(".")]
+    while len(numbers) > 1 and numbers[-1] == 0:
+        numbers.pop()
+    return tuple(numbers)
+
+
+def _read_participants(path: Path) -> tuple[list[str], list[list[str]]] | None:
+    """``participants.tsv`` as (header, rows), None if missing; InputError naming it if malformed."""
+    text = _read_text(path, "participants table")
+    if text is None:
+        return None
+    bad = f"{path}: not a participants table"
+    lines = [line.rstrip("\r") for line in text.split("\n")]
+    while lines and not lines[-1]:
+        lines.pop()
+    if not lines:
+        raise InputError(f"{bad} (empty; expected a header starting with participant_id); nothing was recorded")
+    header = lines[0].split("\t")
+    if header[0] != "participant_id":
+        raise InputError(f"{bad} (its first column is {header[0][:40]!r}, expected participant_id); "
+                         "nothing was recorded")
+    if len(set(header)) != len(header):
+        raise InputError(f"{bad} (a column is named twice); nothing was recorded")
+    rows, seen = [], set()
+    for number, line in enumerate(lines[1:], start=2):
+        row = line.split("\t")
+        if len(row) != len(header):
+            raise InputError(f"{bad} (line {number} has {len(row)} cells, its header {len(header)}); "
+                             "nothing was recorded")
+        if not PARTICIPANT_ID.fullmatch(row[0]):
+            raise InputError(f"{bad} (line {number}: participant_id {row[0][:40]!r} is not sub-<label>); "
+                             "nothing was recorded")
+        if row[0] in seen:
+            raise InputError(f"{bad} (line {number}: {row[0]} is listed twice); nothing was recorded")
+        if "group" in header and not _is_group(row[header.index("group")]):
+            raise InputError(f"{bad} (line {number}: group {row[header.index('group')][:40]!r} is not an "
+                             "integer or n/a); nothing was recorded")
+        seen.add(row[0])
+        rows.append(row)
+    return header, rows
+
+
+def _is_group(cell: str) -> bool:
+    return cell == NOT_APPLICABLE or re.fullmatch(r"[0-9]{1,9}", cell) is not None
+
+
+def _with_participant(path: Path, table, participant: str, group: int) -> tuple[list[str], list[list[str]]]:
+    """The table with ``participant``'s row: added (rows sorted), or kept if already there.
+
+    A listed participant whose group is ``n/a`` gets this session's; one listed in another
+    group is refused.
+    """
+    header, rows = table if table is not None else (list(PARTICIPANT_COLUMNS), [])
+    header, rows = list(header), [list(r) for r in rows]
+    if "group" not in header:
+        header.append("group")
+        rows = [[*r, NOT_APPLICABLE] for r in rows]
+    column = header.index("group")
+    pid = f"sub-{participant}"
+    listed = [r for r in rows if r[0] == pid]
+    if listed:
+        recorded = listed[0][column]
+        if recorded == NOT_APPLICABLE:
+            listed[0][column] = str(group)
+        elif int(recorded) != group:
+            raise InputError(f"{path}: {pid} is listed in counterbalancing group {int(recorded)}, but this "
+                             f"session's protocol puts them in group {group} (another protocol?); "
+                             "nothing was recorded")
+        return header, rows
+    row = [NOT_APPLICABLE] * len(header)
+    row[0], row[column] = pid, str(group)
+    return header, sorted([*rows, row], key=lambda r: _natural(r[0]))
+
+
+def _natural(label: str) -> list:
+    """A sort key that puts sub-P2 before sub-P10."""
+    return [(0, int(part), "") if part.isdigit() else (1, 0, part) for part in re.split(r"([0-9]+)", label)]
