@@ -18,7 +18,7 @@ import pandas as pd
 from sim import software_version
 from sim.files import write_text_atomically
 from study.analysis.figures import draw_figures
-from study.analysis.report import build_report
+from study.analysis.report import build_report, weaknesses
 from study.analysis.results import CONTRAST_COLUMNS, DEFAULT_CONTRASTS, analyze_study, parse_contrast
 from study.analysis.runs import RUN_COLUMNS, read_study
 from study.errors import InputError
@@ -187,12 +187,13 @@ def flags(analysis) -> dict:
 
 def json_document(analysis, out: Path, written: list[Path], figures: list[Path]) -> dict:
     """What ``--json`` prints: the folder and files written, counts, the conditions, contrasts
-    (contract columns first) and exclusions, the reading's warnings and :func:`flags`."""
+    (contract columns first) and exclusions, the reading's warnings, :func:`flags` and the
+    report's sentences of what weakens the result."""
     return {"out": str(out), "files": [str(p) for p in written], "figures": [str(p) for p in figures],
             "counts": counts(analysis), "conditions": records(analysis.conditions),
             "contrasts": records(first(analysis.contrasts, CONTRAST_COLUMNS)),
             "exclusions": records(analysis.exclusions), "warnings": list(analysis.study.warnings),
-            "flags": plain(flags(analysis))}
+            "flags": plain(flags(analysis)), "weaknesses": weaknesses(analysis)}
 
 
 def _number(x, signed: bool = True) -> str:

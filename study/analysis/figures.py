@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from study.analysis.results import StudyAnalysis
+from study.analysis.runs import q_max_row_change
 from study.figures import plt, saved
 from study.lab.protocol import CONDITIONS
 
@@ -244,13 +245,6 @@ def _draw_q(ax, q: np.ndarray | None, bins_mps2: tuple[float, ...], title: str):
     return image
 
 
-def max_row_change(before: np.ndarray | None, after: np.ndarray | None) -> float:
-    """max_i 1/2 sum_j |after[i, j] - before[i, j]|; NaN unless both exist on the same shape."""
-    if before is None or after is None or np.shape(before) != np.shape(after):
-        return float("nan")
-    return float(np.max(0.5 * np.abs(np.asarray(after, float) - np.asarray(before, float)).sum(axis=1)))
-
-
 def plot_q_hat(choice: QHatChoice, path: Path) -> Path:
     """A participant's Q-hat before and after, side by side, with the largest row change between them."""
     size = max(len(choice.bins_before_mps2), len(choice.bins_after_mps2), 3)
@@ -261,8 +255,7 @@ def plot_q_hat(choice: QHatChoice, path: Path) -> Path:
                     f"before the first experimental block ({run(choice.before_run)})")
     image = _draw_q(axes[1], choice.after, choice.bins_after_mps2,
                     f"after the last complete run ({run(choice.after_run)})") or image
-    change = max_row_change(choice.before, choice.after) \
-        if choice.bins_before_mps2 == choice.bins_after_mps2 else float("nan")
+    change = q_max_row_change(choice.before, choice.after, choice.bins_before_mps2, choice.bins_after_mps2)
     fig.suptitle(f"sub-{choice.participant}: Q-hat; largest row change "
                  + ("n/a (different bins)" if not np.isfinite(change) else f"{change:.2f}"), fontsize=10)
     if image is not None:
