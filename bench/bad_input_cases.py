@@ -194,7 +194,7 @@ def parquet(columns: dict) -> Callable:
 
 def run_folder(sidecar: str | bytes, beh: str | None = None) -> dict:
     """A recorded run, as the lab recorder leaves it, with the sidecar given."""
-    prefix = "out/sub-P01/ses-1/sub-P01_ses-1_task-ecodrive_run-1"
+    prefix = "out/sub-P01/ses-1/beh/sub-P01_ses-1_task-ecodrive_run-1"
     files = {f"{prefix}_beh.json": sidecar,
              f"{prefix}_frames.tsv": "onset_s\tframe\n0.0\t0\n",
              f"{prefix}_events.tsv": "onset\tduration\ttrial_type\tdetail\n"}
@@ -778,9 +778,10 @@ def tables() -> list[Case]:
         Case(k, "fit a folder without session files", ("fit", "folder", f"--bins={BINS}", "-o", "p.json"),
              ("folder",), {"folder/notes.txt": "nothing\n"}),
         Case(k, "fit a session folder with a malformed run", ("fit", "lab", f"--bins={BINS}", "-o", "p.json"),
-             ("run-1_beh.tsv",), {"lab/sub-P01/ses-1/sub-P01_ses-1_task-ecodrive_run-1_beh.tsv": "onset_s\tx\n0\t1\n"}),
+             ("run-1_beh.tsv",), {"lab/sub-P01/ses-1/beh/sub-P01_ses-1_task-ecodrive_run-1_beh.tsv":
+                                  "onset_s\tx\n0\t1\n"}),
         Case(k, "fit a session folder with garbage in a run", ("fit", "lab", f"--bins={BINS}", "-o", "p.json"),
-             ("run-1_beh.tsv",), {"lab/sub-P01/ses-1/sub-P01_ses-1_task-ecodrive_run-1_beh.tsv":
+             ("run-1_beh.tsv",), {"lab/sub-P01/ses-1/beh/sub-P01_ses-1_task-ecodrive_run-1_beh.tsv":
                                   bytes(range(256)) * 8}),
         Case(k, "fit a file that does not exist", ("fit", "missing.tsv", f"--bins={BINS}", "-o", "p.json"),
              ("missing.tsv",)),

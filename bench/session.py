@@ -45,12 +45,18 @@ from driverloop_data import resource  # noqa: E402
 from drivermodel.profile import load_profile  # noqa: E402
 from study.cli import main as driverloop  # noqa: E402
 from study.lab.protocol import load_protocol  # noqa: E402
+from study.lab.recorder import RUN_PATTERN  # noqa: E402
 
 DEFAULT_PROTOCOL = Path(str(resource("protocols/default.toml")))
 
 
+def run_sidecars(folder: Path) -> list[Path]:
+    """The runs' sidecars below ``folder`` (not the root's ``task-ecodrive_beh.json`` data dictionary)."""
+    return sorted(p for p in folder.rglob("*_beh.json") if RUN_PATTERN.search(p.name))
+
+
 def sidecars(folder: Path) -> list[dict]:
-    return [json.loads(p.read_text()) for p in sorted(folder.rglob("*_beh.json"))]
+    return [json.loads(p.read_text()) for p in run_sidecars(folder)]
 
 
 def personalisation(driver: str) -> None:
@@ -115,7 +121,7 @@ def frames(duration_s: float) -> None:
               " (target p99 <= 20 ms, 0 late solves)")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
-        for sidecar in sorted(Path(out).rglob("*_beh.json")):
+        for sidecar in run_sidecars(Path(out)):
             r = json.loads(sidecar.read_text())
             ms = pd.read_csv(str(sidecar).replace("_beh.json", "_frames.tsv"), sep="\t")["frame_ms"].to_numpy()[1:]
             print(f"{r['block']:<14}{r['condition']:<14}{ms.size:>8}{np.percentile(ms, 50):>8.1f}"

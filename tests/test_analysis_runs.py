@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from study.analysis.runs import RUN_COLUMNS, q_max_row_change, read_study
 from study.errors import InputError
-from study.lab.recorder import BEH_COLUMNS, RunRecorder
+from study.lab.recorder import BEH_COLUMNS, RunRecorder, run_folder, session_folder
 
 METRES_PER_MILE, ML_PER_US_GALLON = 1609.344, 3785.41
 STEP_M, STEP_FUEL_ML = 5.0, 0.4
@@ -43,10 +43,13 @@ def beh_text(rows: list[dict], columns=BEH_COLUMNS) -> str:
 
 def write_run(root: Path, participant: str, run: int, block: str, condition: str, *, session: int = 1,
               steps: int = 120, mpg: float | None = 40.0, status: str = "complete", seed: int = 1, group: int = 1,
-              scenario: str = "paper-1", results: bool = True, drop: tuple[str, ...] = (), **fields) -> Path:
-    """One run's sidecar and step log; returns the sidecar's path. ``results=False`` writes a
-    sidecar closed without results (as ``recover`` leaves one); ``drop`` leaves fields out."""
-    folder = root / f"sub-{participant}" / f"ses-{session}"
+              scenario: str = "paper-1", results: bool = True, drop: tuple[str, ...] = (), older_layout: bool = False,
+              **fields) -> Path:
+    """One run's sidecar and step log in ``sub-<id>/ses-<n>/beh/``; returns the sidecar's path.
+    ``results=False`` writes a sidecar closed without results (as ``recover`` leaves one);
+    ``drop`` leaves fields out; ``older_layout`` writes the run in ``ses-<n>/`` itself, as
+    driverloop recorded runs before the ``beh/`` folder."""
+    folder = (session_folder if older_layout else run_folder)(root, participant, session)
     folder.mkdir(parents=True, exist_ok=True)
     prefix = folder / f"sub-{participant}_ses-{session}_task-ecodrive_run-{run}"
     sidecar = {"participant": participant, "session": session, "run": run, "status": status, "block": block,
@@ -109,13 +112,24 @@ def test_every_run_is_one_row_with_the_run_columns_first_sorted_by_participant_s
     assert study.models["P01", 1, 2].bins_after_mps2 == tuple(BINS)
 
 
-def test_a_run_in_a_beh_datatype_folder_is_read_too(tmp_path):
-    sidecar = write_run(tmp_path, "P01", 1, "practice", "passive")
-    beh = sidecar.parent / "beh"
-    beh.mkdir()
-    for path in sidecar.parent.glob("*_beh.*"):
-        path.rename(beh / path.name)
-    assert list(read_study(tmp_path).runs["run"]) == [1]
+def test_runs_of_the_older_layout_without_the_beh_folder_are_read_as_the_same_runs(tmp_path):
+    mpg = dict(passive=40.0, personalised=41.0, **{"paper-smpc": 42.0})
+    older = write_session(tmp_path, "P01", mpg, older_layout=True)
+    newer = write_session(tmp_path, "P02", mpg)
+    assert {p.parent.name for p in older} == {"ses-1"} and {p.parent.name for p in newer} == {"beh"}
+    runs = read_study(tmp_path).runs
+    assert list(runs["participant"]) == ["P01"] * 4 + ["P02"] * 4
+    same = list(RUN_COLUMNS[1:])  # all but the participant
+    first, second = (runs[same].iloc[rows].reset_index(drop=True) for rows in (slice(0, 4), slice(4, 8)))
+    pd.testing.assert_frame_equal(first, second)
+
+
+def test_a_session_continued_in_beh_after_runs_of_the_older_layout_is_one_session(tmp_path):
+    write_run(tmp_path, "P01", 1, "practice", "passive", seed=100, older_layout=True)
+    write_run(tmp_path, "P01", 2, "passive", "passive", older_layout=True)
+    write_run(tmp_path, "P01", 3, "personalised", "personalised")
+    runs = read_study(tmp_path).runs
+    assert list(runs["run"]) == [1, 2, 3] and list(runs["position"]) == [0, 1, 2]
 
 
 def test_an_aborted_run_closed_with_its_results_keeps_the_sidecars_numbers(tmp_path):
@@ -155,7 +169,7 @@ def test_a_run_that_closed_before_its_first_step_has_no_results(tmp_path):
 
 def test_a_live_run_is_listed_as_running_with_a_warning_and_left_untouched(tmp_path):
     write_run(tmp_path, "P01", 1, "practice", "passive")
-    folder = tmp_path / "sub-P01" / "ses-1"
+    folder = run_folder(tmp_path, "P01", 1)
     recorder = RunRecorder(folder, "P01", 1, 2, {"block": "passive", "condition": "passive", "seed": 1})
     try:
         for row in step_rows(10):

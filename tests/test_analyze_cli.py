@@ -27,10 +27,12 @@ ORDERS = [("passive", "personalised", "paper-smpc"), ("personalised", "paper-smp
 RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "report.md")
 
 
-def write_study(root: Path) -> Path:
-    """Four participants, each a practice block and the three conditions in their own order."""
+def write_study(root: Path, older_layout=()) -> Path:
+    """Four participants, each a practice block and the three conditions in their own order
+    (in ``ses-1/`` itself for those of ``older_layout``, as recorded before the ``beh/`` folder)."""
     for (participant, mpg), order in zip(MPG.items(), ORDERS):
-        write_session(root, participant, mpg, order=order, group=int(participant[1:]))
+        write_session(root, participant, mpg, order=order, group=int(participant[1:]),
+                      older_layout=participant in older_layout)
     return root
 
 
@@ -258,6 +260,17 @@ def test_an_unknown_contrast_is_refused_naming_the_flag_and_nothing_is_written(t
     assert not (tmp_path / "out").exists()
 
 
+def test_a_study_recorded_partly_in_the_older_layout_gives_the_same_results(analysis, tmp_path):
+    root, out, _, _, _ = analysis
+    older = write_study(tmp_path / "lab", older_layout=("P01", "P03"))
+    assert len(list(older.glob("sub-*/ses-1/*_beh.json"))) == len(list(older.glob("sub-*/ses-1/beh/*_beh.json"))) == 8
+    status, _, _ = analyzed(["analyze", str(older), "--out", str(tmp_path / "out"), "--contrast",
+                             "personalised-paper-smpc"])
+    assert status == 0
+    for name in ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv"):
+        assert (tmp_path / "out" / name).read_bytes() == (out / name).read_bytes(), name
+
+
 def test_out_inside_the_recordings_is_refused(tmp_path, capsys):
     root = write_study(tmp_path / "lab")
     out = root / "sub-P01" / "analysis"
@@ -268,9 +281,9 @@ def test_out_inside_the_recordings_is_refused(tmp_path, capsys):
 
 def test_an_aborted_and_a_recovered_run_are_read_and_reported_but_not_paired(tmp_path):
     root = write_study(tmp_path / "lab")
-    aborted = root / "sub-P01" / "ses-1" / "sub-P01_ses-1_task-ecodrive_run-3_beh.json"
+    aborted = root / "sub-P01" / "ses-1" / "beh" / "sub-P01_ses-1_task-ecodrive_run-3_beh.json"
     patch_sidecar(aborted, status="aborted", ended_by="participant")
-    recovered = root / "sub-P02" / "ses-1" / "sub-P02_ses-1_task-ecodrive_run-4_beh.json"
+    recovered = root / "sub-P02" / "ses-1" / "beh" / "sub-P02_ses-1_task-ecodrive_run-4_beh.json"
     document = {k: v for k, v in json.loads(recovered.read_text()).items() if k not in ("distance_m", "fuel_ml", "mpg")}
     recovered.write_text(json.dumps({**document, "status": "aborted", "recovered": "2026-01-01T00:00:00+0000"}))
     out = tmp_path / "out"

@@ -30,8 +30,11 @@ ORDER = ("practice", "passive", "personalised", "paper-smpc")
 
 def write_session(folder: Path, mpg: dict, rms: float = 0.5, advised=(0.0, 0.5, -0.5, None, 1.0),
                   saturated=None, extra: dict | None = None, beh_saturated=None) -> Path:
-    """A participant's recorded session: one sidecar and step log per block, in ``ORDER``."""
-    folder.mkdir(parents=True)
+    """A participant's recorded session under ``folder`` (as ``driverloop session --out``):
+    one sidecar and step log per block, in ``ORDER``, in ``sub-P01/ses-1/beh/``; returns
+    ``folder/sub-P01``, the folder :func:`bench.population.run_sessions` reads."""
+    runs = folder / "sub-P01" / "ses-1" / "beh"
+    runs.mkdir(parents=True)
     for run, block in enumerate(ORDER, start=1):
         condition = "passive" if block == "practice" else block
         sidecar = {"run": run, "block": block, "condition": condition, "mpg": mpg[block], "rms_error_mps2": rms,
@@ -39,14 +42,14 @@ def write_session(folder: Path, mpg: dict, rms: float = 0.5, advised=(0.0, 0.5, 
                    "input": {"device": "synthetic", "driver": "keyboard"}, **(extra or {})}
         if saturated is not None:
             sidecar["saturated_share"] = saturated
-        prefix = folder / f"sub-P01_ses-1_task-ecodrive_run-{run}"
+        prefix = runs / f"sub-P01_ses-1_task-ecodrive_run-{run}"
         Path(f"{prefix}_beh.json").write_text(json.dumps(sidecar))
         rows = ["advised_control_mps2" + ("\tsaturated" if beh_saturated is not None else "")]
         for i, u in enumerate(advised):
             cell = "n/a" if u is None else str(u)
             rows.append(cell + (f"\t{beh_saturated[i]}" if beh_saturated is not None else ""))
         Path(f"{prefix}_beh.tsv").write_text("\n".join(rows) + "\n")
-    return folder
+    return folder / "sub-P01"
 
 
 def test_the_share_of_perfect_is_each_conditions_mean_mpg_over_the_perfect_followers_mpg(tmp_path):

@@ -22,9 +22,10 @@ from hypothesis import given, settings, strategies as st
 from study.cli import main
 from study.errors import InputError
 from study.lab import session as lab_session
-from study.lab.dataset import (BIDS_IGNORED, BIDS_VERSION, DATASET_NAME, LOCK_NAME, README_FILE,
+from study.lab.dataset import (BIDS_IGNORED, BIDS_VERSION, DATA_DICTIONARIES, DATASET_NAME, LOCK_NAME, README_FILE,
                                missing_dataset_files, record_participant)
-from study.lab.protocol import load_protocol
+from study.lab.protocol import CONDITIONS, load_protocol
+from study.lab.recorder import BEH_COLUMNS, EVENT_COLUMNS
 
 SCHEMA = bidsschematools.schema.load_schema()
 
@@ -77,7 +78,40 @@ def test_the_dataset_files_are_as_readable_as_the_runs_under_the_labs_umask(tmp_
         os.umask(previous)
     modes = {p.name: oct(p.stat().st_mode & 0o777) for p in tmp_path.iterdir()}
     assert modes == {name: oct(0o644) for name in ("dataset_description.json", "participants.tsv", "participants.json",
-                                                   README_FILE, ".bidsignore", LOCK_NAME)}
+                                                   *DATA_DICTIONARIES, README_FILE, ".bidsignore", LOCK_NAME)}
+
+
+def test_the_data_dictionaries_describe_every_column_of_the_step_logs_and_events(tmp_path):
+    record_participant(tmp_path, "P07", 1, "0.1.0")
+    beh, events = (json.loads((tmp_path / name).read_text())
+                   for name in ("task-ecodrive_beh.json", "task-ecodrive_events.json"))
+    assert beh.pop("TaskName") == "ecodrive" and beh.pop("TaskDescription")  # BIDS recommends them for beh
+    assert list(beh) == list(BEH_COLUMNS) and list(events) == list(EVENT_COLUMNS)
+    for column, description in {**beh, **events}.items():
+        assert set(description) <= {"Description", "Units", "Levels"} and description["Description"], column
+        if column.endswith(("_s", "_m", "_mps", "_mps2", "_ms", "_ml")) or column in ("onset", "duration"):
+            assert "Units" in description, column  # a unit in its name is a unit in its description
+    assert tuple(beh["condition"]["Levels"]) == CONDITIONS
+
+
+def test_a_researchers_column_descriptions_are_kept_and_missing_ones_added(tmp_path):
+    record_participant(tmp_path, "P01", 1, "0.1.0")
+    path = tmp_path / "task-ecodrive_events.json"
+    edited = {"detail": {"Description": "our words"}, "rater": {"Description": "who coded it"}}
+    path.write_text(json.dumps(edited))
+    record_participant(tmp_path, "P02", 2, "0.1.0")
+    document = json.loads(path.read_text())
+    assert document["detail"] == edited["detail"] and document["rater"] == edited["rater"]
+    assert set(document) == {*EVENT_COLUMNS, "rater"}
+
+
+def test_a_malformed_data_dictionary_is_refused_naming_it_with_nothing_recorded(tmp_path):
+    path = tmp_path / "task-ecodrive_beh.json"
+    path.write_text('["onset_s"]')
+    with pytest.raises(InputError, match="expected a JSON object") as refused:
+        record_participant(tmp_path, "P02", 2, "0.1.0")
+    assert str(refused.value).startswith(f"{path}: ") and "\n" not in str(refused.value)
+    assert snapshot(tmp_path) == {"task-ecodrive_beh.json": b'["onset_s"]'}
 
 
 def test_a_second_participant_is_added_and_the_earlier_rows_are_kept(tmp_path):
@@ -275,14 +309,34 @@ def test_two_sessions_one_after_the_other_list_both_participants_in_their_groups
     assert listed_at_open == [True] * 8  # listed before their first run was opened
 
 
+def test_a_session_records_its_runs_in_the_beh_datatype_folder(two_sessions):
+    root, _, _ = two_sessions
+    assert sorted(str(p.relative_to(root).parent) for p in root.glob("sub-*/**/*_beh.json")) == \
+        ["sub-P01/ses-1/beh"] * 4 + ["sub-P02/ses-1/beh"] * 4
+    assert sorted(p.name for p in root.glob("sub-*/ses-*/*") if p.is_file()) == []  # nothing beside beh/
+
+
 def test_pybids_indexes_every_run_of_the_sessions(two_sessions):
     root, _, _ = two_sessions
     layout = bids.BIDSLayout(root, validate=True)
     assert layout.get_subjects() == ["P01", "P02"]
-    beh = layout.get(suffix="beh", extension=".tsv")
-    sidecars = sorted(root.glob("sub-*/ses-*/*_beh.json"))
+    beh = layout.get(suffix="beh", extension=".tsv", datatype="beh")
+    sidecars = sorted(root.glob("sub-*/ses-*/beh/*_beh.json"))
     assert len(sidecars) == 8 and sorted(Path(f.path) for f in beh) == [p.with_suffix(".tsv") for p in sidecars]
     assert {f.entities["task"] for f in beh} == {"ecodrive"} and {f.entities["session"] for f in beh} == {"1"}
+    assert len(layout.get(suffix="events", extension=".tsv", datatype="beh")) == 8
+
+
+def test_the_root_data_dictionaries_apply_to_every_run_and_name_every_event_recorded(two_sessions):
+    root, _, _ = two_sessions
+    layout = bids.BIDSLayout(root, validate=True)
+    for events in layout.get(suffix="events", extension=".tsv"):
+        levels = layout.get_metadata(events.path)["trial_type"]["Levels"]  # inherited from the root
+        recorded = {line.split("\t")[2] for line in Path(events.path).read_text().splitlines()[1:]}
+        assert recorded and recorded <= set(levels), events.path
+    metadata = layout.get_metadata(beh_path := layout.get(suffix="beh", extension=".tsv")[0].path)
+    assert metadata["speed_mps"]["Units"] == "m/s"  # the root's, merged with the run's sidecar
+    assert metadata["status"] == json.loads(Path(beh_path.replace(".tsv", ".json")).read_text())["status"]
 
 
 def test_the_validator_accepts_every_file_a_session_writes_that_bidsignore_does_not_list(two_sessions):

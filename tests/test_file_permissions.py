@@ -28,7 +28,7 @@ def test_sidecars_profiles_and_result_json_files_are_0644_like_the_tsvs_under_um
                         '[[blocks]]\nname = "b"\ncondition = "passive"\n')
     assert main(["session", "--participant", "P1", "--headless", "--synthetic", "markov:paper-scenario-1",
                  "--protocol", str(protocol), "--duration", "5", "--out", str(lab)]) == 0
-    folder = lab / "sub-P1" / "ses-1"
+    folder = lab / "sub-P1" / "ses-1" / "beh"
     sidecars, tsvs = sorted(folder.glob("*_beh.json")), sorted(folder.glob("*.tsv"))
     assert len(sidecars) == 2 and len(tsvs) == 6
     session_profile = folder / "sub-P1_ses-1_profile.json"

@@ -55,7 +55,7 @@ def sessions(tmp_path_factory):
     finished = {name: process.communicate(timeout=300) for name, process in running.items()}
     for name, process in running.items():
         assert process.returncode == 0, finished[name][1]
-    return {name: root / name / "sub-P03" / "ses-1" for name in SESSIONS}
+    return {name: root / name / "sub-P03" / "ses-1" / "beh" for name in SESSIONS}
 
 
 def sidecars(folder: Path) -> list[dict]:
@@ -191,7 +191,7 @@ def test_every_frame_the_source_sees_the_display_drawn_before_and_a_lever_holds_
     monkeypatch.setattr(lab_session, "make_source", lambda *args: Watching(real(*args), seen))
     assert main(["session", "--participant", "P03", "--headless", "--synthetic", "keyboard", "--keyboard-mode",
                  "lever", "--protocol", str(protocol), "--out", str(tmp_path)]) == 0
-    folder = tmp_path / "sub-P03" / "ses-1"
+    folder = tmp_path / "sub-P03" / "ses-1" / "beh"
     frames = pd.read_csv(folder / "sub-P03_ses-1_task-ecodrive_run-1_frames.tsv", sep="\t")
     practice = seen[:len(frames)]
     assert practice[0] is None and all(d is not None for d in practice[1:])

@@ -54,7 +54,7 @@ def test_a_participant_id_of_64_ascii_letters_and_digits_is_a_label(quick, capsy
     protocol, out = quick
     label = "P" + "7" * 63
     assert main(session(protocol, out, participant=label)) == 0
-    assert (out / f"sub-{label}" / "ses-1").is_dir()
+    assert (out / f"sub-{label}" / "ses-1" / "beh").is_dir()
 
 
 @pytest.mark.parametrize("flags, flag", [

@@ -12,7 +12,7 @@ from study.lab.calibration import (AxisCalibration, DeviceCalibration, calibrate
                                    save_calibration)
 from study.lab.inputs import KeyboardInput, Pedals, applied_control, pedals_for
 from study.lab.protocol import Block, Protocol, load_protocol, participant_number, williams_order
-from study.lab.recorder import BEH_COLUMNS, RunRecorder, next_run_number, recover
+from study.lab.recorder import BEH_COLUMNS, RunRecorder, next_run_number, recover, run_folder, session_folder
 from study.cli import main
 
 VEHICLE = VehicleParams()
@@ -103,18 +103,41 @@ def test_a_protocol_file_with_a_bad_condition_names_the_key(tmp_path, capsys):
 
 
 def test_the_recorder_never_overwrites_a_run_and_takes_the_next_number(tmp_path):
-    folder = tmp_path / "sub-P1" / "ses-1"
+    folder = run_folder(tmp_path, "P1", 1)
+    assert folder == tmp_path / "sub-P1" / "ses-1" / "beh"  # the BIDS datatype folder
     first = RunRecorder(folder, "P1", 1, 1, {"block": "a"})
     first.beh({"onset_s": 0.0, "block": "a"})
     first.close()
     with pytest.raises(FileExistsError):
         RunRecorder(folder, "P1", 1, 1, {"block": "again"})
-    assert next_run_number(folder) == 2
+    assert next_run_number(folder) == 2 and next_run_number(session_folder(tmp_path, "P1", 1)) == 2
     assert json.loads((folder / "sub-P1_ses-1_task-ecodrive_run-1_beh.json").read_text())["block"] == "a"
 
 
+def test_a_new_run_of_a_session_recorded_in_the_older_layout_follows_its_runs(tmp_path):
+    older = session_folder(tmp_path, "P1", 1)  # runs straight in ses-1/, as driverloop recorded them before beh/
+    for run in (1, 2, 3):
+        RunRecorder(older, "P1", 1, run, {"block": "a"}).close()
+    assert next_run_number(older) == 4
+    RunRecorder(run_folder(tmp_path, "P1", 1), "P1", 1, 4, {"block": "b"}).close()
+    assert next_run_number(older) == 5
+
+
+def test_a_recovered_run_with_no_step_logged_ends_with_an_aborted_event_at_a_numeric_onset(tmp_path):
+    folder = run_folder(tmp_path, "P3", 1)
+    rec = RunRecorder(folder, "P3", 1, 1, {"block": "b"})
+    rec.frame({"onset_s": 0.25, "frame": 15})
+    rec.sync()
+    for handle, _ in rec._files.values():
+        handle.close()
+    recover(tmp_path)
+    events = pd.read_csv(folder / "sub-P3_ses-1_task-ecodrive_run-1_events.tsv", sep="\t", keep_default_na=False)
+    assert events.iloc[-1].to_dict() == {"onset": 0.25, "duration": 0, "trial_type": "aborted",
+                                         "detail": "run recovered after a crash"}  # BIDS: onset is a number
+
+
 def test_recover_closes_an_interrupted_run_so_that_fit_reads_it(tmp_path):
-    folder = tmp_path / "sub-P2" / "ses-1"
+    folder = run_folder(tmp_path, "P2", 1)
     rec = RunRecorder(folder, "P2", 1, 1, {"block": "b"})
     rng = np.random.default_rng(1)
     for k in range(200):

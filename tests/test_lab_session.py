@@ -49,7 +49,7 @@ def runs(folder: Path) -> list[dict]:
 def test_a_headless_session_records_every_block_in_the_counterbalanced_order(session):
     out, status = session
     assert status == 0
-    folder = out / "sub-P04" / "ses-1"
+    folder = out / "sub-P04" / "ses-1" / "beh"
     sidecars = runs(folder)
     protocol = load_protocol("default")
     group, order = protocol.order_for(4)
@@ -62,7 +62,7 @@ def test_a_headless_session_records_every_block_in_the_counterbalanced_order(ses
 
 def test_each_runs_sidecar_records_its_position_in_the_session_and_whether_it_is_the_practice(session):
     out, _ = session
-    first = [s for s in runs(out / "sub-P04" / "ses-1") if s["run"] <= 4]
+    first = [s for s in runs(out / "sub-P04" / "ses-1" / "beh") if s["run"] <= 4]
     assert [(s["block"] == "practice", s["position"], s["practice"]) for s in first] == [
         (True, 0, True), (False, 1, False), (False, 2, False), (False, 3, False)]
     assert not any("error_scale" in s for s in first)  # no effect planted: the sidecar is as before
@@ -70,20 +70,20 @@ def test_each_runs_sidecar_records_its_position_in_the_session_and_whether_it_is
 
 def test_the_step_log_holds_the_contract_columns_and_the_measured_error(session):
     out, _ = session
-    beh = pd.read_csv(out / "sub-P04" / "ses-1" / "sub-P04_ses-1_task-ecodrive_run-2_beh.tsv", sep="\t")
+    beh = pd.read_csv(out / "sub-P04" / "ses-1" / "beh" / "sub-P04_ses-1_task-ecodrive_run-2_beh.tsv", sep="\t")
     assert list(beh.columns) == list(BEH_COLUMNS) and len(beh) == 30  # 15 s of 0.5 s steps
     np.testing.assert_allclose(beh["error_mps2"], beh["applied_control_mps2"] - beh["advised_control_mps2"],
                                atol=1e-5)
     edges = np.array([-0.3, -0.225, -0.075, 0.075, 0.225, 0.3])
     assert np.all(np.searchsorted(edges[1:-1], beh["error_mps2"], side="right") == beh["error_bin"])
     assert (beh["fuel_ml"] > 0).all() and beh["onset_s"].diff().dropna().round(6).eq(0.5).all()
-    frames = pd.read_csv(out / "sub-P04" / "ses-1" / "sub-P04_ses-1_task-ecodrive_run-2_frames.tsv", sep="\t")
+    frames = pd.read_csv(out / "sub-P04" / "ses-1" / "beh" / "sub-P04_ses-1_task-ecodrive_run-2_frames.tsv", sep="\t")
     assert list(frames.columns) == list(FRAME_COLUMNS) and len(frames) == 15 * 60
 
 
 def test_the_participants_profile_is_fitted_and_the_estimate_moves_towards_them(session):
     out, _ = session
-    folder = out / "sub-P04" / "ses-1"
+    folder = out / "sub-P04" / "ses-1" / "beh"
     profile = load_profile(folder / "sub-P04_ses-1_profile.json")
     assert profile.driver_id == "P04" and profile.n_samples == 3 * 30  # the three experimental blocks
     last = runs(folder)[-1]
@@ -104,7 +104,7 @@ def within_block_transitions(beh_tsv: Path, n: int) -> np.ndarray:
 
 def test_the_estimator_counts_transitions_only_within_each_block(session):
     out, _ = session
-    folder = out / "sub-P04" / "ses-1"
+    folder = out / "sub-P04" / "ses-1" / "beh"
     sidecars = runs(folder)
     expected = np.zeros((5, 5))
     for sidecar in sidecars:
@@ -117,7 +117,7 @@ def test_the_estimator_counts_transitions_only_within_each_block(session):
 
 def test_the_profile_is_fitted_from_this_sessions_advised_experimental_blocks_only(session):
     out, _ = session
-    folder = out / "sub-P04" / "ses-1"
+    folder = out / "sub-P04" / "ses-1" / "beh"
     profile = load_profile(folder / "sub-P04_ses-1_profile.json")
     assert profile.sources == [str(folder / f"sub-P04_ses-1_task-ecodrive_run-{r}_beh.tsv") for r in (2, 3, 4)]
     counts = sum(within_block_transitions(Path(source), 5) for source in profile.sources)
@@ -133,7 +133,7 @@ def test_screenshots_of_the_hud_are_saved(session):
 
 def test_a_second_session_run_never_overwrites_the_first(session):
     out, _ = session
-    folder = out / "sub-P04" / "ses-1"
+    folder = out / "sub-P04" / "ses-1" / "beh"
     before = {p.name: p.read_bytes() for p in folder.glob("*_run-1_*")}
     assert main(["session", "--participant", "P04", "--headless", "--synthetic", "human", "--duration", "2",
                  "--out", str(out)]) == 0
@@ -223,7 +223,7 @@ def test_a_participant_pressing_esc_ends_the_session_normally_with_the_run_marke
     monkeypatch.setattr(lab_session, "make_source", lambda *args: EscAt(real(*args), 60))
     assert main(["session", "--participant", "P06", "--headless", "--synthetic", "human", "--protocol", str(protocol),
                  "--out", str(tmp_path)]) == 0
-    sidecars = runs(tmp_path / "sub-P06" / "ses-1")
+    sidecars = runs(tmp_path / "sub-P06" / "ses-1" / "beh")
     assert [(s["block"], s["status"], s["ended_by"]) for s in sidecars] == [("practice", "aborted", "participant")]
     assert sidecars[0]["beh_rows"] == 2  # Esc one second (60 frames) into the block
     assert "ended the session (Esc) in block practice" in capsys.readouterr().out
@@ -238,7 +238,7 @@ def test_a_sigkill_loses_at_most_the_last_second_and_recover_makes_the_run_fitab
            "--synthetic", "markov:paper-scenario-1", "--realtime", "--protocol", str(protocol), "--out", str(tmp_path)]
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    beh = tmp_path / "sub-P05" / "ses-1" / "sub-P05_ses-1_task-ecodrive_run-1_beh.tsv"
+    beh = tmp_path / "sub-P05" / "ses-1" / "beh" / "sub-P05_ses-1_task-ecodrive_run-1_beh.tsv"
     seen, deadline = [], time.monotonic() + 90
     while time.monotonic() < deadline:
         rows = beh.read_text().count("\n") - 1 if beh.exists() else 0
@@ -278,6 +278,6 @@ def test_a_planted_error_scale_reaches_the_participant_of_its_conditions_blocks_
         participant="P08", session=1, out=tmp_path / "lab", protocol=protocol, protocol_source=str(path),
         headless=True, synthetic="pedal", input_kind="keyboard", device=0, calibration_file=tmp_path / "none.json",
         duration_s=None, live=live, error_scale=(("passive", 2.5),)))
-    sidecars = runs(tmp_path / "lab" / "sub-P08" / "ses-1")
+    sidecars = runs(tmp_path / "lab" / "sub-P08" / "ses-1" / "beh")
     assert made == [1.0, 1.0, 2.5]
     assert [(s["condition"], s["error_scale"]) for s in sidecars] == [("none", 1.0), ("none", 1.0), ("passive", 2.5)]

@@ -27,7 +27,7 @@ def start_session(tmp_path: Path) -> tuple[subprocess.Popen, Path, list[psutil.P
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
-    prefix = tmp_path / "sub-P08" / "ses-1" / "sub-P08_ses-1_task-ecodrive_run-1"
+    prefix = tmp_path / "sub-P08" / "ses-1" / "beh" / "sub-P08_ses-1_task-ecodrive_run-1"
     sidecar, beh = Path(f"{prefix}_beh.json"), Path(f"{prefix}_beh.tsv")
     deadline = time.monotonic() + 90
     while not (sidecar.exists() and beh.exists() and beh.read_text().count("\n") >= 3):

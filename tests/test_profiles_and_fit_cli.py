@@ -70,8 +70,9 @@ def test_fit_reads_the_contract_tsv_and_recovers_the_chain(tmp_path, capsys):
     assert "fitted driver" in capsys.readouterr().out
 
 
-def test_fit_reads_session_folders_csv_and_parquet_and_counts_errors_beyond_the_bins(tmp_path):
-    run = tmp_path / "sub-01" / "ses-1"
+@pytest.mark.parametrize("folders", [("ses-1", "beh"), ("ses-1",)], ids=["beh", "older-layout"])
+def test_fit_reads_session_folders_csv_and_parquet_and_counts_errors_beyond_the_bins(tmp_path, folders):
+    run = tmp_path.joinpath("sub-01", *folders)  # runs in beh/, or in ses-1/ as recorded before beh/
     run.mkdir(parents=True)
     errors = np.array([0.0, 0.1, -0.1, 0.5, -0.4, 0.0, np.nan, 0.2, 0.2])
     pd.DataFrame({"onset_s": np.arange(9) * 0.5, "error_mps2": errors}).to_csv(

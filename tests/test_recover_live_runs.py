@@ -11,11 +11,12 @@ from pathlib import Path
 import pytest
 
 from study.cli import main
-from study.lab.recorder import RunRecorder, recover
+from study.lab.dataset import record_participant
+from study.lab.recorder import RunRecorder, recover, run_folder, session_folder
 
 
 def test_recover_skips_a_run_whose_recorder_in_this_process_is_still_open(tmp_path):
-    folder = tmp_path / "sub-P3" / "ses-1"
+    folder = run_folder(tmp_path, "P3", 1)
     recorder = RunRecorder(folder, "P3", 1, 1, {"block": "b"})
     recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
     result = recover(folder)
@@ -31,7 +32,7 @@ def test_recover_skips_a_live_headless_session_and_recovers_it_after_a_sigkill(t
            "--synthetic", "human", "--realtime", "--duration", "30", "--out", str(tmp_path)]
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    folder = tmp_path / "sub-P1" / "ses-1"
+    folder = tmp_path / "sub-P1" / "ses-1" / "beh"
     sidecar = folder / "sub-P1_ses-1_task-ecodrive_run-1_beh.json"
     beh, events = (folder / f"sub-P1_ses-1_task-ecodrive_run-1_{kind}.tsv" for kind in ("beh", "events"))
     try:
@@ -65,7 +66,7 @@ def test_recover_names_a_file_that_is_not_a_run_and_an_unreadable_sidecar_and_ch
     (tmp_path / "notes.txt").write_text("not a run")
     assert main(["recover", str(tmp_path / "notes.txt")]) == 2
     assert "notes.txt: not a run's file" in capsys.readouterr().err
-    folder = tmp_path / "sub-P4" / "ses-1"
+    folder = run_folder(tmp_path, "P4", 1)
     recorder = RunRecorder(folder, "P4", 1, 1, {"block": "b"})
     recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
     del recorder  # its process died: the run is interrupted, its lock free
@@ -77,16 +78,40 @@ def test_recover_names_a_file_that_is_not_a_run_and_an_unreadable_sidecar_and_ch
     assert json.loads((folder / "sub-P4_ses-1_task-ecodrive_run-1_beh.json").read_text())["status"] == "running"
 
 
-def interrupted_run(root: Path) -> Path:
-    """A run whose recorder died (its lock is free) with a partial last line; returns its sidecar."""
-    folder = root / "sub-P5" / "ses-1"
-    recorder = RunRecorder(folder, "P5", 1, 1, {"block": "b"})
+def interrupted_run(root: Path, run: int = 1, older_layout: bool = False) -> Path:
+    """A run whose recorder died (its lock is free) with a partial last line; returns its sidecar.
+    ``older_layout``: in ``ses-1/`` itself, as driverloop recorded runs before the ``beh/`` folder."""
+    folder = (session_folder if older_layout else run_folder)(root, "P5", 1)
+    recorder = RunRecorder(folder, "P5", 1, run, {"block": "b"})
     recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
     recorder.sync()
     del recorder
-    with open(folder / "sub-P5_ses-1_task-ecodrive_run-1_beh.tsv", "a", encoding="utf-8") as handle:
+    with open(folder / f"sub-P5_ses-1_task-ecodrive_run-{run}_beh.tsv", "a", encoding="utf-8") as handle:
         handle.write("0.5\tb")  # the crash cut this line
-    return folder / "sub-P5_ses-1_task-ecodrive_run-1_beh.json"
+    return folder / f"sub-P5_ses-1_task-ecodrive_run-{run}_beh.json"
+
+
+def test_recover_closes_the_interrupted_runs_of_a_session_folder_in_the_older_layout_and_in_beh(tmp_path, capsys):
+    older, newer = interrupted_run(tmp_path, 1, older_layout=True), interrupted_run(tmp_path, 2)
+    assert older.parent == tmp_path / "sub-P5" / "ses-1" and newer.parent == older.parent / "beh"
+    assert main(["recover", str(older.parent)]) == 0
+    out = capsys.readouterr().out
+    for sidecar in (older, newer):
+        assert f"recovered {sidecar} (aborted)" in out
+        document = json.loads(sidecar.read_text())
+        assert document["status"] == "aborted" and document["beh_rows"] == 1  # the line the crash cut dropped
+        assert not Path(str(sidecar).replace("_beh.json", "_beh.tsv")).read_text().endswith("0.5\tb")
+        assert Path(str(sidecar).replace("_beh.json", "_events.tsv")).read_text().splitlines()[-1].split("\t")[2] \
+            == "aborted"
+
+
+def test_recover_takes_a_roots_data_dictionaries_for_what_they_are_not_runs(tmp_path, capsys):
+    record_participant(tmp_path, "P5", 1, "0.1.0")  # the root's task-ecodrive_beh.json, named like a sidecar
+    sidecar = interrupted_run(tmp_path)
+    assert recover(tmp_path).recovered == (sidecar,)
+    dictionary = tmp_path / "task-ecodrive_beh.json"
+    assert main(["recover", str(dictionary)]) == 2
+    assert f"{dictionary}: not a run's file" in capsys.readouterr().err
 
 
 def snapshot(root: Path) -> dict:

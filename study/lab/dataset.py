@@ -1,6 +1,6 @@
 """The BIDS dataset files at a recordings root (docs/design.md §12.4).
 
-``driverloop session`` records runs in ``sub-<id>/ses-<n>/`` (:mod:`study.lab.recorder`);
+``driverloop session`` records runs in ``sub-<id>/ses-<n>/beh/`` (:mod:`study.lab.recorder`);
 at the start of every session, before its first run is opened, :func:`record_participant`
 creates or updates the files that make the root a BIDS dataset:
 
@@ -14,6 +14,12 @@ creates or updates the files that make the root a BIDS dataset:
   added are kept (``n/a`` for new rows). Nothing else about a participant is written:
   no names, only the label.
 * ``participants.json``: the columns' descriptions.
+* ``task-ecodrive_beh.json`` and ``task-ecodrive_events.json``: the data dictionaries
+  of the runs' step logs and events (:data:`study.lab.recorder.BEH_COLUMN_DESCRIPTIONS`,
+  :data:`~study.lab.recorder.EVENT_COLUMN_DESCRIPTIONS`), the first with the task's
+  ``TaskName`` and ``TaskDescription``, which BIDS's inheritance applies to every run
+  (a run's sidecar has the last word). Like ``participants.json``, a key a researcher
+  edited is kept and only missing ones are added.
 * ``README.md``: a stub naming the task, the layout and how to analyse it, written
   only if the root has no README of any kind.
 * ``.bidsignore``: the files driverloop writes that BIDS does not define
@@ -38,6 +44,7 @@ from pathlib import Path
 from sim.files import write_json_atomically, write_text_atomically
 from study.errors import InputError
 from study.lab.protocol import participant_label
+from study.lab.recorder import BEH_COLUMN_DESCRIPTIONS, EVENT_COLUMN_DESCRIPTIONS, TASK
 
 DATASET_NAME = "driverloop eco-driving lab recordings"
 BIDS_VERSION = "1.9.0"
@@ -49,6 +56,14 @@ GENERATOR_DESCRIPTION = ("driverloop session: eco-driving advice on a simulated 
 DESCRIPTION_FILE = "dataset_description.json"
 PARTICIPANTS_FILE = "participants.tsv"
 PARTICIPANTS_SIDECAR = "participants.json"
+TASK_METADATA = {"TaskName": TASK,
+                 "TaskDescription": "driving a simulated car through signalised intersections, with eco-driving "
+                                    "advice on a head-up display"}
+"""The task's metadata, which BIDS recommends for behavioural runs."""
+DATA_DICTIONARIES = {f"task-{TASK}_beh.json": {**TASK_METADATA, **BEH_COLUMN_DESCRIPTIONS},
+                     f"task-{TASK}_events.json": EVENT_COLUMN_DESCRIPTIONS}
+"""The runs' data dictionaries at the root, by file name (BIDS inheritance): the task's
+metadata and the step log's columns, and the events' columns."""
 README_FILE = "README.md"
 README_NAMES = ("README", "README.md", "README.rst", "README.txt")
 """The names BIDS allows a README under: with any of them present none is written."""
@@ -100,6 +115,7 @@ def record_participant(root: Path, participant: str, group: int, software_versio
         _check_generated_by(description_path, description)
         sidecar_path = root / PARTICIPANTS_SIDECAR
         sidecar = _read_json_object(sidecar_path, "participants sidecar")
+        dictionaries = {name: _read_json_object(root / name, "data dictionary") for name in DATA_DICTIONARIES}
         table_path = root / PARTICIPANTS_FILE
         table = _read_participants(table_path)
         rows = _with_participant(table_path, table, participant, group)
@@ -112,6 +128,10 @@ def record_participant(root: Path, participant: str, group: int, software_versio
         columns = {**COLUMN_DESCRIPTIONS, **(sidecar or {})}
         if columns != sidecar:
             write_json_atomically(sidecar_path, columns, indent=2, allow_nan=False)
+        for name, existing in dictionaries.items():
+            dictionary = {**DATA_DICTIONARIES[name], **(existing or {})}
+            if dictionary != existing:
+                write_json_atomically(root / name, dictionary, indent=2, allow_nan=False)
         if rows != table:
             header, body = rows
             write_text_atomically(table_path, "".join("\t".join(row) + "\n" for row in (header, *body)))
@@ -145,14 +165,19 @@ Each session is a practice block and then the protocol's experimental blocks
 
 - `participants.tsv`: one row per participant, `participant_id` and the counterbalancing
   `group` (described in `participants.json`). Only labels are recorded, never names.
-- `sub-<label>/ses-<n>/sub-<label>_ses-<n>_task-ecodrive_run-<r>_*`: one run per block:
+- `task-ecodrive_beh.json`, `task-ecodrive_events.json`: what the columns of every run's
+  step log and events mean, and their units.
+- `sub-<label>/ses-<n>/beh/sub-<label>_ses-<n>_task-ecodrive_run-<r>_*`: one run per block:
   - `_beh.tsv`: one row per control step (speed, advice, applied control, fuel);
   - `_events.tsv`: what happened during the block (lights, pauses, the end);
   - `_beh.json`: the run's sidecar: block, condition, position in the session, seed,
     status (`complete`, `aborted`, or `running` while recorded) and the block's results;
   - `_frames.tsv`: one row per displayed frame (not a BIDS file; see `.bidsignore`).
-- `sub-<label>/ses-<n>/sub-<label>_ses-<n>_profile*.json`: the participant's fitted
+- `sub-<label>/ses-<n>/beh/sub-<label>_ses-<n>_profile*.json`: the participant's fitted
   driver profile (not a BIDS file).
+
+Sessions recorded by driverloop before it used the `beh/` folder have these files in
+`sub-<label>/ses-<n>/` itself; driverloop reads both.
 
 ## Analysis
 

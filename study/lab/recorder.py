@@ -1,6 +1,7 @@
 """Crash-safe recording of lab sessions in a BIDS-style folder (docs/design.md §4).
 
-``sub-<id>/ses-<n>/`` holds one run per block, ``sub-<id>_ses-<n>_task-ecodrive_run-<r>_*``:
+A session's runs are in its BIDS datatype folder ``sub-<id>/ses-<n>/beh/``
+(:func:`run_folder`), one run per block, ``sub-<id>_ses-<n>_task-ecodrive_run-<r>_*``:
 
 * ``_beh.tsv``: one row per control step (:data:`BEH_COLUMNS`);
 * ``_frames.tsv``: one row per frame (pedals, speed, frame time);
@@ -8,6 +9,17 @@
 * ``_beh.json``: the sidecar (participant, session, condition, group, seed, device,
   advice mode, profile before and after, the learner's response model, bins and gate
   switches, dropped frames, late solves, status).
+
+What the step log's and the events' columns mean (:data:`BEH_COLUMN_DESCRIPTIONS`,
+:data:`EVENT_COLUMN_DESCRIPTIONS`) is written once at the root, as the dataset's data
+dictionaries ``task-ecodrive_beh.json`` and ``task-ecodrive_events.json``
+(:mod:`study.lab.dataset`); being named like sidecars, they are told from runs by the
+``_run-<r>`` in a run's name (:data:`RUN_PATTERN`).
+
+Recordings made before driverloop used the datatype folder have their runs in
+``sub-<id>/ses-<n>/`` itself; they are read wherever runs are read (:func:`recover`,
+:func:`next_run_number` and the analysis look below a session folder at any depth), and
+a new run of such a session takes the next run number after them.
 
 Rows are flushed as they are written and fsynced at least every second, so a crash
 loses at most the last second; files are created exclusively, so nothing is ever
@@ -50,21 +62,88 @@ step's first frame. ``error_mps2`` is u^f - u against the step's advice u(k);
 legacy advice) and ``error_bin`` its bin in the learner's bins then in use; ``saturated``
 whether it lies outside them; ``driver_model`` the model (``population`` or ``personal``)
 the learner's gate had chosen when the step began (docs/design.md §11.2-§11.5)."""
+BEH_COLUMN_DESCRIPTIONS = {
+    "onset_s": {"Description": "time of the step's start since the block's start", "Units": "s"},
+    "block": {"Description": "the protocol's block (one run per block)"},
+    "condition": {"Description": "the block's advice condition",
+                  "Levels": {"none": "no advice", "passive": "advice that ignores the driver's errors",
+                             "personalised": "SMPC with the participant's chain, learnt during the session",
+                             "paper-smpc": "SMPC with the paper's chain"}},
+    "step": {"Description": "control step, from 0"},
+    "position_m": {"Description": "the car's position along the road at the step's start", "Units": "m"},
+    "speed_mps": {"Description": "the car's speed at the step's start", "Units": "m/s"},
+    "advised_control_mps2": {"Description": "the advised control u(k) (n/a without advice)", "Units": "m/s^2"},
+    "applied_control_mps2": {"Description": "the participant's mean applied control u^f over the step",
+                             "Units": "m/s^2"},
+    "error_mps2": {"Description": "applied minus advised control, u^f - u(k)", "Units": "m/s^2"},
+    "error_bin": {"Description": "bin of the residual in the learner's bins then in use (from 0)"},
+    "target_speed_mps": {"Description": "the speed that reaches the next light in a green window",
+                         "Units": "m/s"},
+    "fuel_ml": {"Description": "fuel used during the step", "Units": "mL"},
+    "advised_speed_mps": {"Description": "the advised speed the HUD showed at the step's start", "Units": "m/s"},
+    "next_light": {"Description": "number of the next traffic light, from 1 (0: none ahead)"},
+    "light_phase": {"Description": "the next light's phase at the step's start",
+                    "Levels": {"red": "red", "green": "green", "none": "no light ahead"}},
+    "light_countdown_s": {"Description": "time until the next light changes phase", "Units": "s"},
+    "gap_m": {"Description": "gap to the car ahead (n/a without one)", "Units": "m"},
+    "solve_ms": {"Description": "time the planner took for the step's advice (n/a if late)", "Units": "ms"},
+    "late_solve": {"Description": "whether the advice came late and the shifted previous plan was used",
+                   "Levels": {"0": "on time", "1": "late"}},
+    "advised_band_low_mps": {"Description": "lower edge of the advised speed's band (n/a for legacy advice)",
+                             "Units": "m/s"},
+    "advised_band_high_mps": {"Description": "upper edge of the advised speed's band (n/a for legacy advice)",
+                              "Units": "m/s"},
+    "preview_s": {"Description": "how far ahead the advised speed looks (n/a for legacy advice)", "Units": "s"},
+    "cue": {"Description": "the HUD's cue at the step's first frame (n/a without advice)",
+            "Levels": {"accelerate": "accelerate", "hold": "hold the speed", "ease off": "ease off"}},
+    "residual_mps2": {"Description": "applied control against the driver's identified response "
+                                     "(the error for legacy advice)", "Units": "m/s^2"},
+    "saturated": {"Description": "whether the residual lies outside the learner's bins",
+                  "Levels": {"0": "inside", "1": "outside"}},
+    "driver_model": {"Description": "the model the learner's gate had chosen when the step began",
+                     "Levels": {"population": "the population's model", "personal": "the participant's own"}},
+}
+"""The step log's column descriptions (its BIDS data dictionary, ``task-ecodrive_beh.json``
+at the root, :mod:`study.lab.dataset`)."""
 FRAME_COLUMNS = ("onset_s", "frame", "throttle", "brake", "applied_control_mps2", "speed_mps", "position_m",
                  "frame_ms", "paused")
 EVENT_COLUMNS = ("onset", "duration", "trial_type", "detail")
+EVENT_COLUMN_DESCRIPTIONS = {
+    "onset": {"Description": "time of the event since the block's start", "Units": "s"},
+    "duration": {"Description": "duration of the event (0: an instant)", "Units": "s"},
+    "trial_type": {"Description": "what happened", "Levels": {
+        "block_start": "the block started", "block_end": "the block ended (detail: its status)",
+        "pause": "the participant paused", "resume": "the participant resumed",
+        "device_lost": "the pedals' controller was disconnected", "device_returned": "it was reconnected",
+        "late_solve": "the step's advice came late", "red_violation": "the car crossed a red light",
+        "personal_model": "the learner's gate switched model", "quit": "the block was ended early",
+        "aborted": "the run was closed by driverloop recover after a crash"}},
+    "detail": {"Description": "what the event concerns, in words"},
+}
+"""The events' column descriptions (``task-ecodrive_events.json`` at the root)."""
+TASK = "ecodrive"
+DATATYPE = "beh"
+"""The BIDS datatype folder of a session's runs (behavioural data)."""
 SYNC_EVERY_S = 0.5
 RUN_PATTERN = re.compile(r"_run-(\d+)_beh\.json$")
-RUN_FILE_PATTERN = re.compile(r"_(beh|frames|events)\.(tsv|json)$")
+RUN_FILE_PATTERN = re.compile(r"(_run-\d+)_(beh|frames|events)\.(tsv|json)$")
+"""The end of a run's file name (a root's data dictionary ``task-ecodrive_beh.json`` is no run's)."""
 
 
 def session_folder(root: Path, participant: str, session: int) -> Path:
+    """A session's folder ``sub-<id>/ses-<n>`` under ``root`` (its runs are in :func:`run_folder`)."""
     return Path(root) / f"sub-{participant}" / f"ses-{session}"
 
 
+def run_folder(root: Path, participant: str, session: int) -> Path:
+    """The folder a session's new runs are recorded in: ``sub-<id>/ses-<n>/beh``."""
+    return session_folder(root, participant, session) / DATATYPE
+
+
 def next_run_number(folder: Path) -> int:
-    """One more than the highest run recorded in ``folder`` (runs are never overwritten)."""
-    runs = [int(m.group(1)) for p in folder.glob("*_beh.json") if (m := RUN_PATTERN.search(p.name))]
+    """One more than the highest run recorded in ``folder`` or below it (runs are never
+    overwritten): given the session folder, runs of the older layout beside ``beh/`` count."""
+    runs = [int(m.group(1)) for p in Path(folder).rglob("*_beh.json") if (m := RUN_PATTERN.search(p.name))]
     return max(runs, default=0) + 1
 
 
@@ -79,7 +158,7 @@ class RunRecorder:
     Parameters
     ----------
     folder : Path
-        The session folder ``sub-<id>/ses-<n>``.
+        The session's run folder ``sub-<id>/ses-<n>/beh`` (:func:`run_folder`); created if missing.
     participant : str
     session, run : int
     sidecar : dict
@@ -88,7 +167,7 @@ class RunRecorder:
 
     def __init__(self, folder: Path, participant: str, session: int, run: int, sidecar: dict):
         folder.mkdir(parents=True, exist_ok=True)
-        self.prefix = folder / f"sub-{participant}_ses-{session}_task-ecodrive_run-{run}"
+        self.prefix = folder / f"sub-{participant}_ses-{session}_task-{TASK}_run-{run}"
         self.sidecar_path = Path(f"{self.prefix}_beh.json")
         if self.sidecar_path.exists():
             raise FileExistsError(f"{self.sidecar_path} exists: a run is never overwritten")
@@ -213,9 +292,9 @@ def recover(path: Path) -> Recovery:
         if not RUN_FILE_PATTERN.search(path.name):
             raise InputError(f"{path}: not a run's file (expected ..._run-N_beh.tsv, _frames.tsv, _events.tsv "
                              "or _beh.json), nor a folder")
-        sidecars = [Path(RUN_FILE_PATTERN.sub("_beh.json", str(path)))]
+        sidecars = [Path(RUN_FILE_PATTERN.sub(r"\1_beh.json", str(path)))]
     else:
-        sidecars = sorted(path.rglob("*_beh.json"))
+        sidecars = sorted(p for p in path.rglob("*_beh.json") if RUN_PATTERN.search(p.name))
     running = [p for p in sidecars if _read_sidecar(p).get("status") == "running"]  # all read before any change
     for sidecar_path in running:  # and every file of each run to close checked, before any is changed
         _check_run_tables(str(sidecar_path)[: -len("_beh.json")])
@@ -283,8 +362,11 @@ def _check_run_tables(prefix: str) -> None:
 def _close_interrupted(prefix: str, sidecar_path: Path, sidecar: dict) -> None:
     kept = {kind: _drop_partial_line(Path(f"{prefix}_{kind}.tsv")) for kind in ("beh", "frames", "events")}
     last_onset = _last_onset(Path(f"{prefix}_beh.tsv"))
+    # BIDS requires an event's onset to be a number: the last frame's if no step was logged, else 0
+    onset = last_onset if last_onset is not None else _last_onset(Path(f"{prefix}_frames.tsv"))
+    onset = 0.0 if onset is None else onset
     with open(f"{prefix}_events.tsv", "a", encoding="utf-8") as handle:
-        handle.write("\t".join((_cell(last_onset), "0", "aborted", "run recovered after a crash")) + "\n")
+        handle.write("\t".join((_cell(onset), "0", "aborted", "run recovered after a crash")) + "\n")
     sidecar.update(status="aborted", recovered=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=kept["beh"],
                    last_onset_s=last_onset)
     write_sidecar(sidecar_path, sidecar)

@@ -9,7 +9,8 @@ response, fits the participant's own bins at the end of a completed practice blo
 (``followable`` advice; the ``legacy`` advice keeps the population's bins and no
 response) and gates the personalised SMPC between the population's model and theirs.
 At the end the participant's profile, fitted on the bins the learner ended on from this
-session's advised experimental blocks, is written beside the runs with the response.
+session's advised experimental blocks, is written beside the runs (in the session's
+``beh/`` folder, :func:`study.lab.recorder.run_folder`) with the response.
 """
 
 import math
@@ -37,7 +38,7 @@ from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import PARTICIPANT_KINDS, make_participant
 from study.lab.planner import PlannerProcess
 from study.lab.protocol import Protocol, participant_number
-from study.lab.recorder import RunRecorder, next_run_number, session_folder
+from study.lab.recorder import RunRecorder, next_run_number, run_folder, session_folder
 from study.scenario import load_scenario, with_overrides
 
 
@@ -109,7 +110,7 @@ class SessionResult:
     profile_path : Path or None
         The participant's fitted profile, if any experimental block gave advice.
     folder : Path
-        The session folder.
+        The folder of the session's runs and profile, ``sub-<id>/ses-<n>/beh``.
     ended_early : str or None
         How the participant ended the session before its last block (Esc), if they did.
     """
@@ -150,7 +151,8 @@ def run_session(options: SessionOptions) -> SessionResult:
                                   personal=options.live.advice == "followable",
                                   population_name=population.driver_id)
     record_participant(options.out, options.participant, group, software_version())
-    folder = session_folder(options.out, options.participant, options.session)
+    session_dir = session_folder(options.out, options.participant, options.session)
+    folder = run_folder(options.out, options.participant, options.session)
     hud = Hud(options.window, options.fullscreen)
     planner = PlannerProcess()
     stop = {"now": False}
@@ -159,7 +161,7 @@ def run_session(options: SessionOptions) -> SessionResult:
         for index, block in enumerate(blocks):
             scenario = with_overrides(load_scenario(block.scenario), vehicles=1)
             source = make_source(options, block, scenario, number)
-            run = next_run_number(folder) if folder.exists() else 1
+            run = next_run_number(session_dir)  # after every run of the session, older layout's included
             learner.end_run()  # transitions are counted within a block, never across its start
             drive = None
             recorder = open_run = RunRecorder(folder, options.participant, options.session, run, {
@@ -341,8 +343,9 @@ def _write_profile(folder: Path, options: SessionOptions, population, strength: 
                    fitted: list[tuple[np.ndarray, str]], learner: PersonalDriverModel) -> Path | None:
     """The participant's profile fitted from this session's advised experimental blocks
     (``fitted``: each block's bins in the learner's bins and its ``_beh.tsv``), which it
-    lists as its sources; never overwritten. The practice block and runs of earlier
-    sessions are left out.
+    lists as its sources, in the run folder ``folder``; never overwritten, nor named like
+    a profile of the session recorded before the ``beh/`` folder (in its parent). The
+    practice block and runs of earlier sessions are left out.
 
     It is fitted on the bins the learner ended on (the participant's, after a completed
     practice with followable advice), with the population's chain carried onto them as
@@ -362,6 +365,6 @@ def _write_profile(folder: Path, options: SessionOptions, population, strength: 
                                       "bins_source": learner.bins_source, "advice": options.live.advice})
     base = folder / f"sub-{options.participant}_ses-{options.session}_profile"
     path, k = Path(f"{base}.json"), 2
-    while path.exists():
+    while path.exists() or (folder.parent / path.name).exists():
         path, k = Path(f"{base}-{k}.json"), k + 1
     return save_profile(profile, path)
