@@ -2,6 +2,7 @@
 keyboard or pedals a person uses (docs/design.md §11.1)."""
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -9,6 +10,7 @@ from hypothesis import given, settings, strategies as st
 
 from sim.params import VehicleParams
 from sim.vehicle import clip_control, step as vehicle_step
+from study.cli import main
 from study.lab.display import Display
 from study.lab.inputs import FrameInput, KeyboardInput, SyntheticInput, applied_control, pedals_for
 from study.lab.participants import (KEYBOARD_RANGES, PARTICIPANT_KINDS, PEDAL_RANGES, KeyboardParticipant,
@@ -217,3 +219,90 @@ def test_the_perfect_reference_applies_the_advice_exactly_per_control_step():
 def test_a_bad_kind_mode_or_number_is_refused_naming_it(args, field):
     with pytest.raises(ValueError, match=field):
         make_participant(*args, VEHICLE)
+
+
+def open_loop_controls(source, displays) -> np.ndarray:
+    """The control a source applies per frame on a fixed sequence of displays (no loop closed)."""
+    return np.array([applied_control(source.read(FrameInput(k, k * FRAME_S, FRAME_S, k // 30, k % 30 == 0, 0.0, 0.0,
+                                                             d)), VEHICLE) for k, d in enumerate(displays)])
+
+
+def wandering_displays(seconds: float = 30.0) -> list[Display]:
+    """A needle wandering 8 km/h about a marker at 50 km/h, drawn as the HUD draws it."""
+    t = np.arange(int(round(seconds / FRAME_S))) * FRAME_S
+    return [drawn((50 + 8 * np.sin(tk / 3)) / 3.6, 50) for tk in t]
+
+
+@pytest.mark.parametrize("kind, mode", HUD_DRIVERS)
+def test_an_error_scale_of_one_is_the_participant_as_drawn_bit_for_bit(kind, mode):
+    scaled, plain = (make_participant(kind, 6, mode, VEHICLE, seed=4, **extra) for extra in ({"error_scale": 1}, {}))
+    assert np.array_equal(drive(scaled, 30, 40 / 3.6, 50, 20, 120), drive(plain, 30, 40 / 3.6, 50, 20, 120))
+    assert scaled.describe() == plain.describe() and "error_scale" not in plain.describe()  # sidecars as before
+
+
+@settings(max_examples=10, deadline=None)
+@given(numbers, st.floats(min_value=1.5, max_value=10.0))
+def test_on_the_same_displays_a_pedal_participants_noise_is_error_scale_times_larger(number, factor):
+    displays = wandering_displays()
+    noiseless = dataclasses.replace(PedalParticipantParams.draw(number), noise_mps2=0.0)
+    stream = lambda: np.random.default_rng([number, 23, 1])
+    quiet = open_loop_controls(PedalParticipant(noiseless, VEHICLE, stream()), displays)
+    drawn_noise = open_loop_controls(make_participant("pedal", number, "ramp", VEHICLE, seed=1), displays) - quiet
+    scaled = make_participant("pedal", number, "ramp", VEHICLE, seed=1, error_scale=factor)
+    assert scaled.describe()["error_scale"] == factor and scaled.params == PedalParticipantParams.draw(number)
+    within = np.abs(quiet + factor * drawn_noise) < VEHICLE.u_max_mps2 - 0.01  # not clipped at the car's bounds
+    within &= quiet + factor * drawn_noise > VEHICLE.u_min_mps2 + 0.01
+    noise = open_loop_controls(scaled, displays) - quiet
+    np.testing.assert_allclose(noise[within], factor * drawn_noise[within], rtol=1e-6, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind, mode", HUD_DRIVERS)
+def test_a_larger_error_scale_gives_a_larger_tracking_error(kind, mode):
+    def rms_kmh(number: int, factor: float) -> float:
+        t, _, v, _, _ = drive(make_participant(kind, number, mode, VEHICLE, seed=2, error_scale=factor), 60,
+                              speed_mps=40 / 3.6, advised_kmh=50)
+        return float(np.sqrt(np.mean((v[t > 20] * 3.6 - 50) ** 2)))
+    for number in (1, 5, 9):
+        assert rms_kmh(number, 3.0) > rms_kmh(number, 1.0)
+
+
+def test_a_keyboard_participant_with_a_scaled_error_brakes_only_beyond_a_band_that_many_times_wider():
+    first_down = {}
+    for factor in (1.0, 3.0):
+        source = make_participant("keyboard", 5, "ramp", VEHICLE, error_scale=factor)
+        for k in range(40 * 60):  # the needle creeps up 1 km/h a second above a 47-53 band about 50 km/h
+            shown = dataclasses.replace(drawn(0.0, 50), speed_kmh=50 + k // 60, cue="hold")
+            source.read(FrameInput(k, k * FRAME_S, FRAME_S, 0, False, 0.0, 0.0, shown))
+            if source.keys[1]:
+                first_down[factor] = k * FRAME_S
+                break
+    p = source.params  # Down once above the band by the brake margin, seen delay_s late, switched within a dwell
+    for factor, edge_kmh in ((1.0, 53 + p.brake_margin_kmh), (3.0, 50 + 3 * 3 + 3 * p.brake_margin_kmh)):
+        seen_kmh = math.floor(edge_kmh) + 1  # the first whole km/h above the edge, shown from (seen - 50) s
+        assert seen_kmh - 50 + p.delay_s - FRAME_S <= first_down[factor] <= seen_kmh - 50 + p.delay_s + p.dwell_s
+
+
+@pytest.mark.parametrize("kind, factor", [("pedal", 0.0), ("pedal", -1.0), ("keyboard", 10.5), ("pedal", math.nan),
+                                          ("perfect", 2.0)])
+def test_an_error_scale_out_of_range_or_for_the_perfect_follower_is_refused(kind, factor):
+    with pytest.raises(ValueError, match="error_scale"):
+        make_participant(kind, 1, "ramp", VEHICLE, error_scale=factor)
+
+
+@pytest.mark.parametrize("flags, names", [
+    (("--synthetic", "perfect", "--error-scale", "passive=2"), "--synthetic keyboard or pedal"),
+    (("--synthetic", "markov:paper-scenario-1", "--error-scale", "passive=2"), "--synthetic keyboard or pedal"),
+    (("--synthetic", "pedal", "--error-scale", "none=2"), "a condition of protocol default"),
+    (("--synthetic", "pedal", "--error-scale", "passive"), "CONDITION=FACTOR"),
+    (("--synthetic", "pedal", "--error-scale", "passive=0"), "(0, 10]"),
+    (("--synthetic", "keyboard", "--error-scale", "passive=11"), "(0, 10]"),
+    (("--synthetic", "pedal", "--error-scale", "passive=nan"), "(0, 10]"),
+    (("--synthetic", "pedal", "--error-scale", "passive=x"), "(0, 10]"),
+    (("--synthetic", "pedal", "--error-scale", "passive=2", "--error-scale", "passive=3"), "passive given twice"),
+])
+def test_a_bad_planted_error_scale_is_refused_in_one_line_before_anything_is_written(flags, names, tmp_path, capsys):
+    argv = ["session", "--participant", "P01", "--headless", *flags, "--duration", "1", "--out", str(tmp_path / "o")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "--error-scale" in err and names in err
+    assert not (tmp_path / "o").exists()

@@ -15,6 +15,7 @@ from study.subcommand import add_subcommand
 from study.lab.calibration import DEFAULT_FILE, CalibrationError, calibrate_from_samples, save_calibration
 from study.lab.hud import Hud
 from study.lab.live import LiveSettings
+from study.lab.participants import MAX_ERROR_SCALE
 from study.lab.protocol import ADVICE_MODES, MAX_BLOCK_S, load_protocol, participant_number, session_label
 from study.lab.recorder import recover
 from study.lab.session import SessionOptions, calibrated_joystick, run_session
@@ -26,6 +27,7 @@ SESSION_EXAMPLES = """examples:
   driverloop session --participant P98 --headless --synthetic human --realtime --screenshot shots --out /tmp/ci
   driverloop session --participant P03 --headless --synthetic keyboard --keyboard-mode lever --duration 60 --out /tmp/ci
   driverloop session --participant P02 --headless --synthetic pedal --advice legacy --duration 60 --out /tmp/ci
+  driverloop session --participant P05 --headless --synthetic pedal --error-scale paper-smpc=5 --duration 30 --out /tmp/ci
 """
 MIN_WINDOW, MAX_WINDOW = (640, 360), (7680, 4320)
 """The smallest window the HUD lays out in, and the largest (8K), in pixels."""
@@ -39,6 +41,8 @@ HUD_PARTICIPANTS = ("keyboard", "pedal", "perfect")
 """Synthetic participants who drive from the HUD (:func:`study.lab.participants.make_participant`)."""
 SYNTHETIC_FORM = "keyboard, pedal, perfect, human or markov:PROFILE"
 KEYBOARD_MODES = ("ramp", "lever")
+SCALED_PARTICIPANTS = ("keyboard", "pedal")
+"""Synthetic participants whose errors ``--error-scale`` can enlarge (docs/design.md §12.5)."""
 
 
 def add_session_parser(subparsers) -> None:
@@ -74,7 +78,52 @@ def add_session_parser(subparsers) -> None:
     p.add_argument("--speed-noise", type=float, default=0.0,
                    help="noise of the simulated speed sensor (m/s, at most 5); > 0 measures the error with the "
                         "Kalman filter")
+    p.add_argument("--error-scale", action="append", default=[], metavar="CONDITION=FACTOR",
+                   help="for testing analyses (a planted effect): with --synthetic keyboard or pedal, the "
+                        "participant's errors are FACTOR times larger, in (0, 10], in the blocks of this protocol "
+                        "condition, the practice block too if it has it (repeatable, one per condition)")
     p.add_argument("--out", type=path_argument, required=True, help="root folder of the recordings")
+
+
+def error_scales(values: list[str], synthetic: str | None, protocol) -> tuple[tuple[str, float], ...]:
+    """``--error-scale CONDITION=FACTOR`` values as ``(condition, factor)`` pairs, checked.
+
+    Only a synthetic keyboard or pedal participant's errors can be scaled; each condition
+    is one of the protocol's blocks' (its practice's included), given once, with a factor
+    in (0, :data:`study.lab.participants.MAX_ERROR_SCALE`] (docs/design.md §12.5).
+
+    Raises
+    ------
+    InputError
+        One line naming the value at fault.
+    """
+    if not values:
+        return ()
+    if synthetic not in SCALED_PARTICIPANTS:
+        raise InputError(f"--error-scale: only with --synthetic {' or '.join(SCALED_PARTICIPANTS)} (it plants an "
+                         f"effect in a synthetic participant's errors), got "
+                         + ("no --synthetic" if synthetic is None else f"--synthetic {_shown(synthetic)}"))
+    conditions = tuple(dict.fromkeys(b.condition for b in (protocol.practice, *protocol.blocks)))
+    scales = {}
+    for value in values:
+        condition, equals, text = value.partition("=")
+        condition = condition.strip()
+        if not equals:
+            raise InputError(f"--error-scale {_shown(value)}: expected CONDITION=FACTOR, e.g. personalised=3")
+        try:
+            factor = float(text)
+        except ValueError:
+            factor = math.nan
+        if condition not in conditions:
+            raise InputError(f"--error-scale {_shown(value)}: expected CONDITION=FACTOR with a condition of protocol "
+                             f"{protocol.name} ({', '.join(conditions)})")
+        if not 0 < factor <= MAX_ERROR_SCALE:
+            raise InputError(f"--error-scale {_shown(value)}: expected a factor in (0, {MAX_ERROR_SCALE:g}] after "
+                             f"'{condition}='")
+        if condition in scales:
+            raise InputError(f"--error-scale: condition {condition} given twice")
+        scales[condition] = factor
+    return tuple(scales.items())
 
 
 def run_session_command(args) -> int:
@@ -108,6 +157,7 @@ def run_session_command(args) -> int:
     if not args.headless and not os.environ.get("DISPLAY") and os.environ.get("SDL_VIDEODRIVER") != "dummy":
         raise InputError("no display: run with --headless --synthetic ..., or under a display (or Xvfb)")
     protocol = load_protocol(args.protocol)
+    scales = error_scales(args.error_scale, args.synthetic, protocol)
     if args.input_kind == "joystick" and not args.synthetic:
         calibrated_joystick(args.device, args.calibration)
     places = {"--out": args.out, **({"--screenshot": args.screenshot} if args.screenshot is not None else {})}
@@ -128,7 +178,7 @@ def run_session_command(args) -> int:
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,
         input_kind=args.input_kind, device=args.device, calibration_file=args.calibration,
         duration_s=args.duration, live=live, window=(width, height), fullscreen=args.fullscreen,
-        keyboard_mode=args.keyboard_mode))
+        keyboard_mode=args.keyboard_mode, error_scale=scales))
     print(f"participant {args.participant}, session {args.session}, counterbalancing group {result.group}: "
           f"{result.folder}")
     print(f"{'run':>4} {'block':<14} {'condition':<13} {'status':<9} {'mpg':>7} {'distance_m':>11} "

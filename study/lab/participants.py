@@ -37,6 +37,13 @@ too if they can do so comfortably, and otherwise go on.
 Each participant's parameters are drawn from the ranges below, seeded by the
 participant's number (:meth:`KeyboardParticipantParams.draw`), so participant 7 is the
 same person in every session.
+
+An ``error_scale`` other than 1 plants an effect for testing an analysis (docs/design.md
+§12.5): the same person, with errors larger by that factor. A pedal participant's foot
+noise (``noise_mps2``) is that many times larger; a keyboard participant accepts a band
+that many times wider about the marker (the drawn band, or their own threshold), and
+releases and brakes that many times later (``hysteresis_kmh``, ``brake_margin_kmh``).
+Their drawn parameters, perception and light rule are unchanged.
 """
 
 import math
@@ -61,6 +68,9 @@ PEDAL_STREAM = 22
 """Stream of the pedal participants' parameters: ``default_rng([number, PEDAL_STREAM])``."""
 PEDAL_NOISE_STREAM = 23
 """Stream of a pedal participant's noise: ``default_rng([number, PEDAL_NOISE_STREAM, seed])``."""
+MAX_ERROR_SCALE = 10.0
+"""The largest planted error scale (docs/design.md §12.5): beyond it a pedal
+participant's noise exceeds the car's whole control range."""
 
 COUNTDOWN_MARGIN_S = 0.5
 """A red counted down in whole seconds may last half a second longer than it reads: a
@@ -167,6 +177,20 @@ def _draw(cls, ranges: dict, number: int, stream: int):
             "a participant number >= 0", number)
     rng = np.random.default_rng([int(number), stream])
     return cls(**{name: float(rng.uniform(low, high)) for name, (low, high) in ranges.items()})
+
+
+def check_error_scale(error_scale: float) -> float:
+    """``error_scale`` as a float, if it is a number in (0, :data:`MAX_ERROR_SCALE`].
+
+    Raises
+    ------
+    InvalidField
+        (a ``ValueError``) naming ``error_scale`` otherwise.
+    """
+    number = isinstance(error_scale, (int, float, np.integer, np.floating)) and not isinstance(error_scale, bool)
+    require(number and 0 < error_scale <= MAX_ERROR_SCALE, "error_scale",
+            f"a number in (0, {MAX_ERROR_SCALE:g}]", error_scale)
+    return float(error_scale)
 
 
 def _check_common(params) -> None:
@@ -393,6 +417,10 @@ class KeyboardParticipant:
         For the road's limit (their cruise speed) and the car's full brake.
     mode : str
         The keyboard's mode, ``"ramp"`` or ``"lever"`` (:class:`KeyboardInput`).
+    error_scale : float
+        The band they accept is this many times wider about the marker, and their
+        hysteresis and brake margin this many times larger (1: as drawn; a planted
+        effect otherwise, docs/design.md §12.5).
 
     Attributes
     ----------
@@ -404,8 +432,10 @@ class KeyboardParticipant:
 
     name = "synthetic"
 
-    def __init__(self, params: KeyboardParticipantParams, vehicle: VehicleParams, mode: str = "ramp"):
+    def __init__(self, params: KeyboardParticipantParams, vehicle: VehicleParams, mode: str = "ramp",
+                 error_scale: float = 1.0):
         self.params, self.vehicle = params, vehicle
+        self.error_scale = check_error_scale(error_scale)
         self.keys = (False, False)
         self.keyboard = KeyboardInput(mode=mode, keys=lambda: self.keys)
         self.eyes = DelayedDisplay(params.delay_s)
@@ -447,18 +477,18 @@ class KeyboardParticipant:
         up, down = self.keys
         want = (False, False)
         if d is not None:
-            p, v, cue = self.params, d.speed_kmh, d.cue
-            _, low, high = approach_band_kmh(d, self.cruise_kmh, p.threshold_kmh, self.light, stopping)
+            p, v, cue, f = self.params, d.speed_kmh, d.cue, self.error_scale
+            low, high = self._band(d, stopping)
             if up:
-                want_up = v < low + p.hysteresis_kmh or cue == "accelerate"
+                want_up = v < low + f * p.hysteresis_kmh or cue == "accelerate"
             else:
                 want_up = v < low or (cue == "accelerate" and v <= high)
             want_up = want_up and cue != "ease off" and self._accelerating_mps2() < p.comfort_accel_mps2
-            want_down = (v > high if down else v > high + p.brake_margin_kmh) and cue != "accelerate"
+            want_down = (v > high if down else v > high + f * p.brake_margin_kmh) and cue != "accelerate"
             if self.braking:
                 cap = self.light.stop_speed_kmh(d)
                 want_up = False
-                want_down = v > 0 and (want_down or v > cap or (down and v > cap - p.hysteresis_kmh))
+                want_down = v > 0 and (want_down or v > cap or (down and v > cap - f * p.hysteresis_kmh))
             want = (want_up and not want_down, want_down)
         if want != (up, down) and now_s - self._changed_s >= self.params.dwell_s - 1e-9:
             self._changed_s = now_s
@@ -480,12 +510,13 @@ class KeyboardParticipant:
         if self.keys != (False, False) or d is None or now_s - self._changed_s < self.params.dwell_s - 1e-9:
             return False, False  # a tap is one read long
         p, v = self.params, d.speed_kmh
-        _, low, high = approach_band_kmh(d, self.cruise_kmh, p.threshold_kmh, self.light, stopping)
+        low, high = self._band(d, stopping)
         ahead = v + p.lead_s * self.needle_kmh_per_s()
         tap = None
         if ahead < low and d.cue != "ease off" and self._accelerating_mps2() < p.comfort_accel_mps2:
             tap = "up"
-        elif ahead > high and d.cue != "accelerate" and (d.throttle > 0 or v > high + p.brake_margin_kmh):
+        elif ahead > high and d.cue != "accelerate" and (d.throttle > 0
+                                                           or v > high + self.error_scale * p.brake_margin_kmh):
             tap = "down"
         if self.braking:
             tap = None
@@ -503,6 +534,13 @@ class KeyboardParticipant:
             return False, False
         self._changed_s = now_s
         return tap == "up", tap == "down"
+
+    def _band(self, d: Display, stopping: bool) -> tuple[float, float]:
+        """The band they accept (:func:`approach_band_kmh`), ``error_scale`` times as wide about its aim."""
+        aim, low, high = approach_band_kmh(d, self.cruise_kmh, self.params.threshold_kmh, self.light, stopping)
+        if self.error_scale != 1.0:
+            low, high = aim - self.error_scale * (aim - low), aim + self.error_scale * (high - aim)
+        return low, high
 
     def _reaction_s(self, throttle: float) -> float:
         """How long, from what they read, until their brake gives their comfortable
@@ -533,7 +571,7 @@ class KeyboardParticipant:
 
     def describe(self) -> dict:
         return {"device": "synthetic", "driver": "keyboard", "keyboard_mode": self.keyboard.mode,
-                "params": asdict(self.params)}
+                "params": asdict(self.params), **_scale_described(self.error_scale)}
 
 
 class PedalParticipant:
@@ -548,8 +586,9 @@ class PedalParticipant:
     :data:`STANDSTILL_KMH` hold the brake at :data:`HOLD_MPS2`. To it they add
     the car's resistance at the speed read (Eq. 1), the pedal that holds a speed. The
     foot reaches that control through a first-order lag ``lag_s`` and adds
-    Ornstein-Uhlenbeck noise; the sum, clipped to the car's bounds, goes on the pedals
-    as :func:`study.lab.inputs.pedals_for` puts it.
+    Ornstein-Uhlenbeck noise of standard deviation ``error_scale * noise_mps2``; the sum,
+    clipped to the car's bounds, goes on the pedals as :func:`study.lab.inputs.pedals_for`
+    puts it.
 
     Parameters
     ----------
@@ -557,19 +596,26 @@ class PedalParticipant:
     vehicle : VehicleParams
     rng : numpy.random.Generator
         The noise's stream.
+    error_scale : float
+        The noise's scale against ``noise_mps2`` (1: as drawn; a planted effect
+        otherwise, docs/design.md §12.5). On the same stream the noise path is the
+        unscaled one times this.
     """
 
     name = "synthetic"
 
-    def __init__(self, params: PedalParticipantParams, vehicle: VehicleParams, rng: np.random.Generator):
+    def __init__(self, params: PedalParticipantParams, vehicle: VehicleParams, rng: np.random.Generator,
+                 error_scale: float = 1.0):
         self.params, self.vehicle, self.rng = params, vehicle, rng
+        self.error_scale = check_error_scale(error_scale)
+        self.sigma_mps2 = self.error_scale * params.noise_mps2  # the foot's noise
         self.eyes = DelayedDisplay(params.delay_s)
         self.light = LightRule(params.comfort_decel_mps2, params.stop_margin_m, -vehicle.u_min_mps2, params.delay_s,
                                params.delay_s + params.lag_s)
         self.cruise_kmh = params.cruise_fraction * vehicle.v_max_mps * KMH_PER_MPS
         self.wanted_mps2 = 0.0  # the applied control they aim for
         self.pedal_mps2 = 0.0  # where the lagged foot is
-        self.noise_mps2 = float(rng.normal(0.0, params.noise_mps2))
+        self.noise_mps2 = float(rng.normal(0.0, self.sigma_mps2))
         self.braking = False  # braking to stop for a light
 
     def read(self, frame: FrameInput) -> Pedals:
@@ -579,7 +625,7 @@ class PedalParticipant:
         p, dt = self.params, frame.frame_s
         self.pedal_mps2 += (1.0 - math.exp(-dt / p.lag_s)) * (self.wanted_mps2 - self.pedal_mps2)
         decay = math.exp(-dt / p.correlation_s)
-        kick = p.noise_mps2 * math.sqrt(1.0 - decay * decay)
+        kick = self.sigma_mps2 * math.sqrt(1.0 - decay * decay)
         self.noise_mps2 = decay * self.noise_mps2 + kick * float(self.rng.normal())
         control = float(np.clip(self.pedal_mps2 + self.noise_mps2, self.vehicle.u_min_mps2, self.vehicle.u_max_mps2))
         return pedals_for(control, self.vehicle)
@@ -613,11 +659,17 @@ class PedalParticipant:
         return None
 
     def describe(self) -> dict:
-        return {"device": "synthetic", "driver": "pedal", "params": asdict(self.params)}
+        return {"device": "synthetic", "driver": "pedal", "params": asdict(self.params),
+                **_scale_described(self.error_scale)}
+
+
+def _scale_described(error_scale: float) -> dict:
+    """A planted error scale for a participant's description; nothing at 1 (as before there was one)."""
+    return {} if error_scale == 1.0 else {"error_scale": error_scale}
 
 
 def make_participant(kind: str, number: int, keyboard_mode: str, vehicle: VehicleParams, *,
-                     seed: int = 0) -> InputSource:
+                     seed: int = 0, error_scale: float = 1.0) -> InputSource:
     """Synthetic participant ``number`` of ``kind``, as an input source.
 
     Parameters
@@ -634,6 +686,11 @@ def make_participant(kind: str, number: int, keyboard_mode: str, vehicle: Vehicl
     vehicle : VehicleParams
     seed : int
         With the number, the pedal noise's stream (a block's seed, say).
+    error_scale : float
+        In (0, :data:`MAX_ERROR_SCALE`]: the participant's errors this many times larger
+        (a planted effect for testing an analysis, docs/design.md §12.5; see
+        :class:`KeyboardParticipant` and :class:`PedalParticipant`). 1 is the participant
+        as drawn. ``perfect`` has no errors to scale: only 1.
 
     Returns
     -------
@@ -644,14 +701,19 @@ def make_participant(kind: str, number: int, keyboard_mode: str, vehicle: Vehicl
     Raises
     ------
     InvalidField
-        (a ``ValueError``) for an unknown kind or keyboard mode, or a negative number or seed.
+        (a ``ValueError``) for an unknown kind or keyboard mode, a negative number or seed,
+        or an error scale out of range (or other than 1 for ``perfect``).
     """
     require(kind in PARTICIPANT_KINDS, "kind", "one of " + ", ".join(PARTICIPANT_KINDS), kind)
     require(keyboard_mode in KEYBOARD_MODES, "keyboard_mode", "one of " + ", ".join(KEYBOARD_MODES), keyboard_mode)
+    error_scale = check_error_scale(error_scale)
     if kind == "perfect":
+        require(error_scale == 1.0, "error_scale", "1 for the perfect follower (it has no errors to scale)",
+                error_scale)
         return SyntheticInput(PerfectDriver(), vehicle, per_frame=False, label="perfect")
     if kind == "keyboard":
-        return KeyboardParticipant(KeyboardParticipantParams.draw(number), vehicle, keyboard_mode)
+        return KeyboardParticipant(KeyboardParticipantParams.draw(number), vehicle, keyboard_mode, error_scale)
     params = PedalParticipantParams.draw(number)
     require(isinstance(seed, (int, np.integer)) and seed >= 0, "seed", "an integer >= 0", seed)
-    return PedalParticipant(params, vehicle, np.random.default_rng([int(number), PEDAL_NOISE_STREAM, int(seed)]))
+    return PedalParticipant(params, vehicle, np.random.default_rng([int(number), PEDAL_NOISE_STREAM, int(seed)]),
+                            error_scale)
