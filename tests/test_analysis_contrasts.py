@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from study.analysis.results import (CONTRAST_COLUMNS, CONTRAST_METHODS, EXCLUSION_COLUMNS, MIN_RUN_STEPS,
-                                    PAIR_COLUMNS, analyze_study, pair_runs, parse_contrast)
+from study.analysis.results import (CONTRAST_COLUMNS, CONTRAST_METHODS, DIFFERENCE_COLUMNS, EXCLUSION_COLUMNS,
+                                    MIN_BOOTSTRAP_PARTICIPANTS, MIN_RUN_STEPS, PAIR_COLUMNS, analyze_study, pair_runs,
+                                    parse_contrast)
 from study.analysis.runs import RUN_COLUMNS, StudyRuns
 from study.errors import InputError
 from study.statistics import BOOTSTRAP_METHOD, BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED
@@ -31,8 +32,9 @@ def run(participant, condition, mpg, position=1, session=1, number=None, seed=1,
             "mpg": mpg, **more}
 
 
-def study(rows) -> StudyRuns:
-    return StudyRuns(Path("lab"), pd.DataFrame(rows).reindex(columns=list(RUN_COLUMNS)), {}, ())
+def study(rows, protocol_groups=None) -> StudyRuns:
+    return StudyRuns(Path("lab"), pd.DataFrame(rows).reindex(columns=list(RUN_COLUMNS)), {}, (),
+                     protocol_groups=protocol_groups)
 
 
 def crossover(mpg: dict[str, tuple[float, float]]) -> list[dict]:
@@ -46,6 +48,7 @@ def crossover(mpg: dict[str, tuple[float, float]]) -> list[dict]:
 
 
 HAND = {"P01": (33.1, 31.0), "P02": (32.4, 31.9), "P03": (35.0, 32.2), "P04": (31.2, 31.5), "P05": (34.0, 32.0)}
+HAND8 = dict(HAND, P06=(33.4, 30.8), P07=(32.0, 32.3), P08=(36.1, 33.0))
 
 
 def rows_of(table: pd.DataFrame, contrast: str, method: str | None = None) -> pd.DataFrame:
@@ -75,14 +78,25 @@ def test_the_contrasts_table_has_the_contract_columns_and_one_row_per_method():
 
 
 def test_the_bootstrap_interval_is_scipys_bca_with_the_fixed_seed_and_reproduces():
-    first = analyze_study(study(crossover(HAND)), [PP])
-    d = np.array([x - y for x, y in HAND.values()])
+    assert len(HAND8) == MIN_BOOTSTRAP_PARTICIPANTS == 8
+    first = analyze_study(study(crossover(HAND8)), [PP])
+    d = np.array([x - y for x, y in HAND8.values()])
     ci = stats.bootstrap((d,), np.mean, n_resamples=BOOTSTRAP_RESAMPLES, method=BOOTSTRAP_METHOD,
                          rng=np.random.default_rng(BOOTSTRAP_SEED)).confidence_interval
     boot = rows_of(first.contrasts, "personalised-passive", "bootstrap-bca")
     assert (boot.estimate_mpg, boot.ci_low, boot.ci_high) == pytest.approx((d.mean(), ci.low, ci.high), rel=1e-9)
-    again = analyze_study(study(crossover(HAND)), [PP])
+    assert boot.n_participants == 8 and boot.note == ""
+    again = analyze_study(study(crossover(HAND8)), [PP])
     pd.testing.assert_frame_equal(first.contrasts, again.contrasts)
+
+
+@pytest.mark.parametrize("n", [2, 5, 7])
+def test_fewer_than_8_participants_give_the_bootstrap_estimate_without_an_interval(n):
+    hand = dict(list(HAND8.items())[:n])
+    boot = rows_of(analyze_study(study(crossover(hand)), [PP]).contrasts, "personalised-passive", "bootstrap-bca")
+    assert boot.estimate_mpg == pytest.approx(np.mean([x - y for x, y in hand.values()]))
+    assert np.isnan(boot.ci_low) and np.isnan(boot.ci_high) and boot.n_participants == n
+    assert boot.note == "fewer than 8 participants for a bootstrap"
 
 
 def test_pairs_never_join_blocks_with_different_seeds():
@@ -96,6 +110,17 @@ def test_pairs_never_join_blocks_with_different_seeds():
     assert rows_of(analysis.contrasts, "personalised-passive", "paired-t").n_participants == 5
 
 
+def test_a_run_whose_partner_has_no_lights_recorded_says_so():
+    rows = crossover(HAND) + [run("P06", "personalised", 36.0, position=1, seed=1),
+                              run("P06", "passive", 30.0, position=2, seed=np.nan)]
+    analysis = analyze_study(study(rows), [PP])
+    reasons = analysis.exclusions.set_index("condition")["reason"]
+    assert reasons.to_dict() == {"personalised": "its passive run has no lights recorded (scenario, seed): never paired",
+                                 "passive": "no lights recorded (scenario, seed): never paired"}
+    mixed = rows_of(analysis.contrasts, "personalised-passive", "mixed-model")
+    assert mixed.n_participants == 5 and mixed.n_excluded == 2
+
+
 def test_a_participant_missing_a_block_is_excluded_with_the_reason_and_n_participants_drops():
     rows = crossover(HAND) + [run("P06", "passive", 30.0, position=1)]
     analysis = analyze_study(study(rows), [PP])
@@ -106,8 +131,31 @@ def test_a_participant_missing_a_block_is_excluded_with_the_reason_and_n_partici
     contrasts = analysis.contrasts.set_index("method")
     assert contrasts.loc["paired-t", "n_participants"] == contrasts.loc["bootstrap-bca", "n_participants"] == 5
     assert contrasts.loc["paired-t", "n_excluded"] == 1
-    assert contrasts.loc["mixed-model", "n_participants"] == 5, "P06 informs the model but has not both conditions"
-    assert contrasts.loc["mixed-model", "n_excluded"] == 0
+    assert contrasts.loc["mixed-model", "n_participants"] == 5, "P06 has no pair: not in the model"
+    assert contrasts.loc["mixed-model", "n_excluded"] == 1
+
+
+def test_the_participants_differences_are_the_means_of_their_pairs():
+    rows = crossover(HAND)
+    rows += [run("P01", "personalised", 34.1, session=2, position=1), run("P01", "passive", 31.6, session=2, position=2)]
+    analysis = analyze_study(study(rows), [PP])
+    differences = analysis.differences
+    assert tuple(differences.columns) == DIFFERENCE_COLUMNS
+    assert (differences["condition_a"] == "personalised").all() and (differences["condition_b"] == "passive").all()
+    by = differences.set_index("participant")
+    assert by["n_pairs"].to_dict() == {"P01": 2, "P02": 1, "P03": 1, "P04": 1, "P05": 1}
+    assert by.loc["P01", "difference_mpg"] == pytest.approx(((33.1 - 31.0) + (34.1 - 31.6)) / 2)
+    t = rows_of(analysis.contrasts, "personalised-passive", "paired-t")
+    assert t.estimate_mpg == pytest.approx(differences["difference_mpg"].mean())
+
+
+def test_the_analyzable_runs_are_the_complete_experimental_runs_with_an_mpg():
+    rows = crossover(HAND) + [run("P06", "passive", 30.0, status="aborted"), run("P06", "personalised", np.nan),
+                              run("P07", "passive", 30.0, recovered=True)]
+    analyzable = analyze_study(study(rows), [PP]).analyzable
+    assert tuple(analyzable.columns) == RUN_COLUMNS
+    assert sorted(analyzable["participant"]) == sorted(list(HAND) * 2)
+    assert not analyzable["practice"].any() and (analyzable["status"] == "complete").all()
 
 
 def test_aborted_recovered_running_and_mpg_less_runs_are_excluded_from_every_contrast_they_would_enter():
@@ -163,18 +211,57 @@ def test_the_mixed_model_recovers_a_planted_effect_and_agrees_with_the_paired_in
     assert order.ci_low <= 0.5 <= order.ci_high and order.ci_low > 0
 
 
-def test_the_mixed_model_is_statsmodels_mixedlm_on_the_runs_of_both_conditions():
-    rows = planted()
-    analysis = analyze_study(study(rows), [PP])
+MIXED_FORMULA = "mpg ~ C(condition, Treatment(reference='passive')) + position"
+MIXED_NAME = "C(condition, Treatment(reference='passive'))[T.personalised]"
+
+
+def mixedlm_by_hand(rows, participants=None) -> tuple[float, float, float, float]:
+    """statsmodels' fit on the runs of both conditions, with a t(n - 1) interval and p value."""
     data = pd.DataFrame(rows)
-    data = data[data["condition"].isin(PP)]
-    fit = smf.mixedlm("mpg ~ C(condition, Treatment(reference='passive')) + position", data,
-                      groups=data["participant"]).fit(reml=True)
-    name = "C(condition, Treatment(reference='passive'))[T.personalised]"
+    data = data[data["condition"].isin(PP) & (True if participants is None else data["participant"].isin(participants))]
+    fit = smf.mixedlm(MIXED_FORMULA, data, groups=data["participant"]).fit(reml=True)
+    estimate, se, df = fit.fe_params[MIXED_NAME], fit.bse_fe[MIXED_NAME], data["participant"].nunique() - 1
+    half = stats.t.ppf(0.975, df) * se
+    return estimate, estimate - half, estimate + half, 2 * stats.t.sf(abs(estimate / se), df)
+
+
+def test_the_mixed_model_is_statsmodels_mixedlm_with_a_t_interval_of_participants_less_one_df():
+    rows = planted(n=6)
+    analysis = analyze_study(study(rows), [PP])
     mixed = rows_of(analysis.contrasts, "personalised-passive", "mixed-model")
-    low, high = fit.conf_int().loc[name]
-    assert (mixed.estimate_mpg, mixed.ci_low, mixed.ci_high, mixed.p_value) == pytest.approx(
-        (fit.fe_params[name], low, high, fit.pvalues[name]), rel=1e-6)
+    assert (mixed.estimate_mpg, mixed.ci_low, mixed.ci_high, mixed.p_value) == pytest.approx(mixedlm_by_hand(rows),
+                                                                                             rel=1e-6)
+    assert mixed.formula == MIXED_FORMULA and mixed.n_participants == 6
+    assert (mixed.condition_a, mixed.condition_b) == PP
+    data = pd.DataFrame(rows)
+    normal = smf.mixedlm(MIXED_FORMULA, data[data["condition"].isin(PP)],
+                         groups=data[data["condition"].isin(PP)]["participant"]).fit(reml=True)
+    low, high = normal.conf_int().loc[MIXED_NAME]
+    assert mixed.ci_high - mixed.ci_low > 1.25 * (high - low), "t(5) is about 30% wider than the normal interval"
+    assert rows_of(analysis.contrasts, "personalised-passive", "paired-t").formula == ""
+
+
+def test_the_order_effect_has_a_t_interval_of_participants_less_one_df():
+    rows = planted(n=6)
+    data = pd.DataFrame(rows)
+    fit = smf.mixedlm("mpg ~ C(condition) + position", data, groups=data["participant"]).fit(reml=True)
+    estimate, se = fit.fe_params["position"], fit.bse_fe["position"]
+    half = stats.t.ppf(0.975, 5) * se
+    order = analyze_study(study(rows), [PP]).order.iloc[0]
+    assert (order.estimate_mpg, order.ci_low, order.ci_high, order.p_value) == pytest.approx(
+        (estimate, estimate - half, estimate + half, 2 * stats.t.sf(abs(estimate / se), 5)), rel=1e-6)
+
+
+def test_a_run_on_other_lights_never_enters_the_mixed_model():
+    rows = planted()
+    others = [run("P13", "personalised", 45.0, position=1, seed=1), run("P13", "passive", 20.0, position=2, seed=2),
+              run("P13", "paper-smpc", 31.0, position=3, seed=1)]
+    analysis = analyze_study(study(rows + others), [PP])
+    mixed = rows_of(analysis.contrasts, "personalised-passive", "mixed-model")
+    assert (mixed.estimate_mpg, mixed.ci_low, mixed.ci_high, mixed.p_value) == pytest.approx(mixedlm_by_hand(rows),
+                                                                                             rel=1e-6)
+    assert mixed.n_participants == 12 and mixed.n_excluded == 2 and "C(lights)" not in mixed.formula
+    assert analysis.order.iloc[0]["n_participants"] == 13, "the order model is not paired: P13's runs inform it"
 
 
 def test_the_mixed_model_adds_the_lights_when_the_runs_span_several():
@@ -184,7 +271,8 @@ def test_the_mixed_model_adds_the_lights_when_the_runs_span_several():
             row["seed"] = 2
     analysis = analyze_study(study(rows), [PP])
     mixed = rows_of(analysis.contrasts, "personalised-passive", "mixed-model")
-    assert "C(lights) added: the runs span 2 lights" in mixed.note and np.isfinite(mixed.estimate_mpg)
+    assert "C(lights) added: the pairs span 2 lights" in mixed.note and np.isfinite(mixed.estimate_mpg)
+    assert mixed.formula == MIXED_FORMULA + " + C(lights)"
     assert set(analysis.pairs["seed"]) == {1, 2}
 
 
@@ -205,6 +293,7 @@ def test_a_fixed_order_fits_the_contrast_without_position_and_leaves_the_order_e
     analysis = analyze_study(study(rows), [PP])
     mixed = rows_of(analysis.contrasts, "personalised-passive", "mixed-model")
     assert "fitted without position" in mixed.note
+    assert mixed.formula == "mpg ~ C(condition, Treatment(reference='passive'))"
     assert mixed.estimate_mpg == pytest.approx(np.mean([a - b for a, b in HAND.values()]))
     order = analysis.order.iloc[0]
     assert np.isnan(order.estimate_mpg) and "cannot be told from condition" in order.note
@@ -232,6 +321,27 @@ def test_the_conditions_mean_interval_is_scipys_t_interval():
     assert list(analysis.conditions["condition"]) == ["passive", "personalised"], "practice runs are not a condition"
 
 
+def test_a_participant_with_two_sessions_counts_once_in_the_condition_means():
+    rows = crossover(HAND)
+    rows += [run("P01", "personalised", 36.1, session=2, position=1), run("P01", "passive", 34.0, session=2, position=2)]
+    row = analyze_study(study(rows), [PP]).conditions.set_index("condition").loc["passive"]
+    means = np.array([(31.0 + 34.0) / 2] + [b for p, (_, b) in HAND.items() if p != "P01"])
+    low, high = stats.t.interval(0.95, len(means) - 1, loc=means.mean(), scale=stats.sem(means))
+    assert (row.mean_mpg, row.ci_low, row.ci_high, row.sd_mpg) == pytest.approx(
+        (means.mean(), low, high, means.std(ddof=1)))
+    assert row.n_runs == 6 and row.n_participants == 5
+
+
+def test_a_participant_with_two_sessions_counts_once_in_the_position_means():
+    rows = crossover(HAND)
+    rows += [run("P01", "personalised", 36.1, session=2, position=1), run("P01", "passive", 34.0, session=2, position=2)]
+    first = analyze_study(study(rows), [PP]).positions.set_index("position").loc[1]
+    by_participant = pd.DataFrame([r for r in rows if r["position"] == 1]).groupby("participant")["mpg"].mean()
+    low, high = stats.t.interval(0.95, 4, loc=by_participant.mean(), scale=stats.sem(by_participant))
+    assert (first.mean_mpg, first.ci_low, first.ci_high) == pytest.approx((by_participant.mean(), low, high))
+    assert first.n_runs == 6 and first.n_participants == 5
+
+
 def test_positions_average_mpg_and_the_estimators_change_per_block_position():
     rows = [dict(r, q_max_row_change=0.2 / max(r["position"], 1) if r["participant"] != "P01" else np.nan)
             for r in crossover(HAND)]
@@ -255,6 +365,16 @@ def test_the_group_test_is_a_one_way_anova_of_participants_means_and_flags_unbal
     assert not unbalanced["balanced"] and unbalanced["n_groups"] == 6
     lone = analyze_study(study(planted(n=3)), [PP]).group_test
     assert np.isnan(lone["statistic"]) and lone["note"] == "fewer than 2 groups with 2 or more participants"
+
+
+def test_the_protocols_groups_decide_balance_and_a_fixed_order_in_one_group_is_unbalanced():
+    assert analyze_study(study(planted(n=12), protocol_groups=6), [PP]).group_test["balanced"]
+    fewer = analyze_study(study(planted(n=12), protocol_groups=8), [PP]).group_test
+    assert not fewer["balanced"] and fewer["expected_groups"] == 8 and fewer["n_groups"] == 6
+    assert analyze_study(study(planted(n=12), protocol_groups=8), [PP], expected_groups=6).group_test["balanced"]
+    fixed = [dict(r, group=1) for r in planted(n=6)]
+    assert not analyze_study(study(fixed, protocol_groups=6), [PP]).group_test["balanced"]
+    assert analyze_study(study(fixed, protocol_groups=1), [PP]).group_test["balanced"]
 
 
 def test_complete_experimental_runs_with_few_steps_are_listed():

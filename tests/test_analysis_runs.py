@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from study.analysis.runs import RUN_COLUMNS, q_max_row_change, read_study
 from study.errors import InputError
+from study.lab.protocol import load_protocol, williams_order
 from study.lab.recorder import BEH_COLUMNS, RunRecorder, run_folder, session_folder
 
 METRES_PER_MILE, ML_PER_US_GALLON = 1609.344, 3785.41
@@ -54,7 +55,7 @@ def write_run(root: Path, participant: str, run: int, block: str, condition: str
     prefix = folder / f"sub-{participant}_ses-{session}_task-ecodrive_run-{run}"
     sidecar = {"participant": participant, "session": session, "run": run, "status": status, "block": block,
                "condition": condition, "group": group, "participant_number": int(participant[1:]),
-               "protocol": "default", "scenario": scenario, "seed": seed, "duration_s": 60.0,
+               "protocol": "default", "protocol_source": "default", "scenario": scenario, "seed": seed, "duration_s": 60.0,
                "software_version": "test", "input": {"device": "synthetic", "driver": "pedal"},
                "advice": "followable", "beh_rows": steps,
                "profile_before": {"Q": Q_BEFORE, "counts": [[0] * 3] * 3, "bins_mps2": BINS, "bins_source": "t"},
@@ -89,6 +90,16 @@ def write_dataset_files(root: Path, groups: dict) -> None:
     (root / "dataset_description.json").write_text(json.dumps({"Name": "t", "BIDSVersion": "1.9.0"}))
     (root / "participants.tsv").write_text("participant_id\tgroup\n"
                                            + "".join(f"sub-{p}\t{g}\n" for p, g in groups.items()))
+
+
+def write_protocol(path: Path, name: str = "quick", practice: str = "warmup", blocks=("passive", "personalised"),
+                   counterbalance: str = "latin") -> Path:
+    """A protocol TOML as ``driverloop session --protocol`` reads it; returns its path."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(f'name = "{name}"\ncounterbalance = "{counterbalance}"\n'
+                    f'[practice]\nname = "{practice}"\ncondition = "passive"\nseed = 100\n'
+                    + "".join(f'[[blocks]]\nname = "{b}"\ncondition = "{b}"\n' for b in blocks))
+    return path
 
 
 def row_of(study, participant: str, run: int):
@@ -223,6 +234,122 @@ def test_older_runs_fall_back_to_the_practice_block_and_the_order_of_run_numbers
     assert list(p1["practice"]) == [True, False, False, False, True, False, False]
     assert list(p1["position"]) == [0, 1, 2, 3, 0, 1, 2]
     assert list(p2["practice"]) == [True, False, False] and list(p2["position"]) == [0, 1, 2]
+
+
+def test_older_runs_of_a_protocol_that_reads_use_its_practice_block_name(tmp_path):
+    protocol = write_protocol(tmp_path / "protocols" / "quick.toml", practice="warmup")
+    names = {"protocol": "quick", "protocol_source": str(protocol)}
+    root = tmp_path / "lab"
+    # the older layout, no practice or position fields; the session was started again after run 2
+    for run, block in enumerate(("warmup", "passive", "warmup", "passive", "personalised"), start=1):
+        write_run(root, "P01", run, block, "passive" if block == "warmup" else block, older_layout=True,
+                  status="aborted" if run == 2 else "complete", **names)
+    runs = read_study(root).runs
+    assert list(runs["practice"]) == [True, False, True, False, False]
+    assert list(runs["position"]) == [0, 1, 0, 1, 2]
+    protocol.unlink()  # without the protocol, only the session's first run is known to be the practice
+    runs = read_study(root).runs
+    assert list(runs["practice"]) == [True, False, False, False, False]
+    assert list(runs["position"]) == [0, 1, 2, 3, 4]
+
+
+# -- the protocol's counterbalancing groups ---------------------------------------------
+def distinct_orders(blocks: int) -> int:
+    """How many different orders the rows of the Williams square give (by its rows, not Protocol.groups)."""
+    return len({tuple(williams_order(blocks, row)) for row in range(4 * blocks)})
+
+
+def protocol_warnings(study) -> list[str]:
+    return [w for w in study.warnings if "counterbalancing groups" in w]
+
+
+def test_runs_of_the_default_protocol_have_its_six_counterbalancing_groups(tmp_path):
+    write_session(tmp_path, "P01", dict(passive=30.0, personalised=33.0, **{"paper-smpc": 31.0}))
+    write_session(tmp_path, "P02", dict(passive=40.0, personalised=41.0, **{"paper-smpc": 42.0}))
+    study = read_study(tmp_path)
+    assert study.protocol_groups == distinct_orders(len(load_protocol(None).blocks)) == 6
+    assert protocol_warnings(study) == []
+
+
+@pytest.mark.parametrize("blocks, counterbalance, groups", [
+    (("passive", "personalised"), "latin", distinct_orders(2)),
+    (("passive", "personalised", "paper-smpc", "none"), "latin", distinct_orders(4)),
+    (("passive", "personalised", "paper-smpc"), "fixed", 1),
+])
+def test_runs_of_a_protocol_file_have_its_counterbalancing_groups(tmp_path, blocks, counterbalance, groups):
+    protocol = write_protocol(tmp_path / "quick.toml", blocks=blocks, counterbalance=counterbalance)
+    write_run(tmp_path / "lab", "P01", 1, "warmup", "passive", protocol="quick", protocol_source=str(protocol))
+    study = read_study(tmp_path / "lab")
+    assert study.protocol_groups == groups and protocol_warnings(study) == []
+
+
+def test_a_protocol_file_that_is_gone_gives_no_groups_and_a_warning(tmp_path):
+    protocol = write_protocol(tmp_path / "quick.toml")
+    write_run(tmp_path / "lab", "P01", 1, "warmup", "passive", protocol="quick", protocol_source=str(protocol))
+    protocol.unlink()
+    study = read_study(tmp_path / "lab")
+    assert study.protocol_groups is None
+    assert protocol_warnings(study) == [
+        f"{protocol}: the runs' protocol file is gone; its counterbalancing groups are not checked"]
+
+
+def test_a_relative_protocol_path_is_tried_from_here_then_from_the_root_and_the_warning_says_so(tmp_path,
+                                                                                                monkeypatch):
+    root, elsewhere = tmp_path / "lab", tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    write_run(root, "P01", 1, "warmup", "passive", protocol="quick", protocol_source="protocols/quick.toml")
+    study = read_study(root)
+    assert study.protocol_groups is None
+    assert protocol_warnings(study) == [
+        f"protocols/quick.toml: the runs' protocol file is gone (a path relative to where driverloop session ran: "
+        f"tried from where analyze runs, {elsewhere}, and from the recordings root, {root}); its counterbalancing "
+        "groups are not checked"]
+    write_protocol(root / "protocols" / "quick.toml", blocks=("passive", "personalised"))
+    assert read_study(root).protocol_groups == distinct_orders(2)
+
+
+def test_a_protocol_file_that_does_not_read_gives_no_groups_and_a_warning(tmp_path):
+    protocol = tmp_path / "quick.toml"
+    protocol.write_text('name = "quick"\ncounterbalance = "sideways"\n[[blocks]]\nname = "passive"\n')
+    write_run(tmp_path / "lab", "P01", 1, "practice", "passive", protocol="quick", protocol_source=str(protocol))
+    study = read_study(tmp_path / "lab")
+    assert study.protocol_groups is None
+    assert protocol_warnings(study) == [
+        f"the runs' protocol does not read: {protocol}: 'counterbalance': expected latin or fixed, got 'sideways'; "
+        "its counterbalancing groups are not checked"]
+
+
+def test_a_protocol_file_that_now_names_another_protocol_gives_no_groups_and_a_warning(tmp_path):
+    protocol = write_protocol(tmp_path / "quick.toml", name="renamed")
+    write_run(tmp_path / "lab", "P01", 1, "warmup", "passive", protocol="quick", protocol_source=str(protocol))
+    study = read_study(tmp_path / "lab")
+    assert study.protocol_groups is None
+    assert protocol_warnings(study) == [
+        f"{protocol}: names protocol renamed, but the runs recorded with it say quick (it changed since): its "
+        "counterbalancing groups are not checked"]
+
+
+def test_runs_of_different_protocols_give_no_groups_and_a_warning_naming_them(tmp_path):
+    protocol = write_protocol(tmp_path / "quick.toml")
+    root = tmp_path / "lab"
+    write_session(root, "P01", dict(passive=30.0, personalised=33.0, **{"paper-smpc": 31.0}))
+    write_run(root, "P02", 1, "warmup", "passive", protocol="quick", protocol_source=str(protocol))
+    write_run(root, "P02", 2, "passive", "passive", protocol="quick", protocol_source=str(protocol))
+    study = read_study(root)
+    assert study.protocol_groups is None
+    assert protocol_warnings(study) == [
+        f"the runs name 2 protocols: default (protocol_source default, 4 runs), quick (protocol_source {protocol}, "
+        "2 runs); their counterbalancing groups are not checked"]
+    assert list(study.runs["practice"]) == [True, False, False, False, True, False]
+
+
+def test_runs_that_do_not_record_their_protocol_source_give_no_groups_and_a_warning(tmp_path):
+    write_run(tmp_path, "P01", 1, "practice", "passive", drop=("protocol_source",))
+    study = read_study(tmp_path)
+    assert study.protocol_groups is None
+    assert protocol_warnings(study) == [
+        "the runs do not record their protocol_source: their counterbalancing groups are not checked"]
 
 
 def test_q_max_row_change_is_the_largest_total_variation_of_a_row(tmp_path):

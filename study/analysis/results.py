@@ -7,25 +7,30 @@ contrast's conditions is listed in ``exclusions`` with its reason (``recovered``
 
 Pairs of a contrast A-B (:func:`pair_runs`) are made within a participant, between an
 analyzable run of A and one of B on the same lights (scenario and seed); runs on
-different lights are never paired. A participant with several analyzable runs of a
-condition on the same lights (repeated sessions) has them paired within a session
-first, then across sessions in session order; a run left over has no partner and is
-excluded (``repeated block``). Each participant then contributes *one* difference, the
-mean of their pairs' differences (with several sessions or several lights), so that the
-t and bootstrap intervals rest on independent participants; ``note`` says how many
-differences are such means.
+different lights, or without lights recorded, are never paired. A participant with
+several analyzable runs of a condition on the same lights (repeated sessions) has them
+paired within a session first, then across sessions in session order; a run left over
+has no partner and is excluded (``repeated block``). Each participant then contributes
+*one* difference, the mean of their pairs' differences (with several sessions or several
+lights; ``differences``), so that the t and bootstrap intervals rest on independent
+participants; ``note`` says how many differences are such means.
 
 Per contrast, three estimates of mean mpg(A) - mpg(B) (:data:`CONTRAST_METHODS`): the
 paired t interval (:func:`study.statistics.paired_difference`), the paired BCa bootstrap
-(:func:`study.statistics.bootstrap_paired_difference`), and a linear mixed model
+(:func:`study.statistics.bootstrap_paired_difference`), given an interval only from
+:data:`MIN_BOOTSTRAP_PARTICIPANTS` participants on, and a linear mixed model
 ``mpg ~ C(condition, Treatment(reference=B)) + position`` with a random intercept per
-participant (:mod:`study.analysis.models`), fitted on *every* analyzable run of A and B:
-a participant with only one of them still informs the position effect and their
-intercept. When these runs span several lights, ``C(lights)`` is a fixed effect too;
-when position cannot be told from condition (a fixed order), the model is fitted without
-it and says so. ``n_participants`` counts the pairs' participants (t, bootstrap) or the
-participants with analyzable runs of both (mixed model); ``n_excluded`` counts the runs
+participant (:mod:`study.analysis.models`), fitted on the runs behind the pairs (a run
+the pairing refuses never enters it), with a Student-t interval of n_participants - 1
+degrees of freedom. When the pairs span several lights, ``C(lights)`` is a fixed effect
+too; when position cannot be told from condition (a fixed order), the model is fitted
+without it and says so; ``formula`` gives the model as fitted. ``n_participants`` counts
+the participants with pairs (every method); ``n_excluded`` counts the experimental runs
 of A and B the method does not use.
+
+The condition and block-position means average each participant's runs first: their
+intervals are t intervals over participants (a participant with two sessions counts
+once), ``n_runs`` beside ``n_participants``.
 """
 
 import warnings
@@ -36,7 +41,7 @@ import pandas as pd
 from scipy import stats
 
 from study.analysis.models import contrast_model, order_model
-from study.analysis.runs import StudyRuns
+from study.analysis.runs import RUN_COLUMNS, StudyRuns
 from study.errors import InputError
 from study.lab.protocol import CONDITIONS
 from study.statistics import bootstrap_paired_difference, paired_difference
@@ -45,19 +50,26 @@ DEFAULT_CONTRASTS = (("personalised", "passive"), ("paper-smpc", "passive"))
 CONTRAST_COLUMNS = ("contrast", "estimate_mpg", "ci_low", "ci_high", "method", "n_participants")
 """``contrasts.tsv``'s contract columns (more may follow: ``p_value``, ``n_excluded``, ``note``)."""
 CONTRAST_METHODS = ("paired-t", "bootstrap-bca", "mixed-model")
+MIN_BOOTSTRAP_PARTICIPANTS = 8
+"""Fewest participants a contrast's bootstrap interval is given for (below, the estimate
+alone): BCa's bias correction and acceleration are estimated from the resamples and the
+jackknife, unstable below about 8-10 values, and with very few the "interval" is about
+the range of the differences (docs/design.md §12.2)."""
 MIN_RUN_STEPS = 100
 """A complete experimental run with fewer recorded steps than this (50 s at the paper's
 0.5 s step) is flagged: its Q-hat and its mpg rest on too little driving."""
 LEVEL = 0.95
 
-CONTRAST_TABLE_COLUMNS = CONTRAST_COLUMNS + ("p_value", "n_excluded", "note")
+CONTRAST_TABLE_COLUMNS = CONTRAST_COLUMNS + ("p_value", "n_excluded", "note", "condition_a", "condition_b",
+                                             "formula")
+DIFFERENCE_COLUMNS = ("contrast", "condition_a", "condition_b", "participant", "n_pairs", "difference_mpg")
 PAIR_COLUMNS = ("contrast", "participant", "scenario", "seed", "mpg_a", "mpg_b", "difference_mpg",
                 "session_a", "run_a", "session_b", "run_b")
 EXCLUSION_COLUMNS = ("contrast", "participant", "session", "run", "condition", "reason")
 CONDITION_COLUMNS = ("condition", "n_runs", "n_participants", "mean_mpg", "ci_low", "ci_high", "sd_mpg",
                      "mean_rms_error_mps2", "mean_saturated_share")
 ORDER_COLUMNS = ("term", "estimate_mpg", "ci_low", "ci_high", "p_value", "method", "n_participants", "note")
-POSITION_COLUMNS = ("position", "n_runs", "mean_mpg", "ci_low", "ci_high", "mean_q_max_row_change")
+POSITION_COLUMNS = ("position", "n_runs", "n_participants", "mean_mpg", "ci_low", "ci_high", "mean_q_max_row_change")
 GROUP_COLUMNS = ("group", "n_participants", "mean_mpg")
 FEW_STEPS_COLUMNS = ("participant", "session", "run", "condition", "steps")
 
@@ -70,15 +82,25 @@ class StudyAnalysis:
     ----------
     study : StudyRuns
         The runs read.
+    analyzable : pandas.DataFrame
+        The analyzable experimental runs (:data:`study.analysis.runs.RUN_COLUMNS`), sorted
+        by participant, session and run: what every table and figure rests on.
     conditions : pandas.DataFrame
-        One row per condition over complete experimental runs: ``condition``,
-        ``n_runs``, ``n_participants``, ``mean_mpg``, ``ci_low``, ``ci_high`` (95% t
-        interval of the mean), ``sd_mpg``, ``mean_rms_error_mps2``, ``mean_saturated_share``.
+        One row per condition over the analyzable runs: ``condition``, ``n_runs``,
+        ``n_participants``, then over the participants' means (each participant's runs of
+        the condition averaged first): ``mean_mpg``, ``ci_low``, ``ci_high`` (95% t
+        interval over participants), ``sd_mpg`` (of the participants' means),
+        ``mean_rms_error_mps2``, ``mean_saturated_share``.
     contrasts : pandas.DataFrame
-        :data:`CONTRAST_COLUMNS` then ``p_value``, ``n_excluded``, ``note``: for each
-        contrast "A - B" (written ``A-B`` in ``contrast``), one row per method of
-        :data:`CONTRAST_METHODS`; NaN estimate/interval with the reason in ``note`` when
-        undefined.
+        :data:`CONTRAST_COLUMNS` then ``p_value``, ``n_excluded``, ``note``,
+        ``condition_a``, ``condition_b``, ``formula`` (the mixed model as fitted, empty for
+        the paired rows or when none was): for each contrast "A - B" (written ``A-B`` in
+        ``contrast``), one row per method of :data:`CONTRAST_METHODS`; NaN
+        estimate/interval with the reason in ``note`` when undefined.
+    differences : pandas.DataFrame
+        Per contrast and participant with pairs, the difference the t and bootstrap
+        intervals use: ``contrast``, ``condition_a``, ``condition_b``, ``participant``,
+        ``n_pairs``, ``difference_mpg`` (the mean of the participant's pairs').
     pairs : pandas.DataFrame
         The within-participant pairs: ``contrast``, ``participant``, ``scenario``,
         ``seed``, ``mpg_a``, ``mpg_b``, ``difference_mpg``, then the runs paired:
@@ -92,14 +114,18 @@ class StudyAnalysis:
         position), ``ci_low``, ``ci_high``, ``p_value``, ``method`` (mixed-model),
         ``n_participants``, ``note`` (why undefined, or what the fit changed).
     positions : pandas.DataFrame
-        Per block position: ``position``, ``n_runs``, ``mean_mpg``, ``ci_low``, ``ci_high``,
+        Per block position of the analyzable runs: ``position``, ``n_runs``,
+        ``n_participants``, then over the participants' means at that position:
+        ``mean_mpg``, ``ci_low``, ``ci_high`` (95% t interval over participants),
         ``mean_q_max_row_change`` (the estimator's convergence over blocks).
     groups : pandas.DataFrame
         Per counterbalancing group: ``group``, ``n_participants``, ``mean_mpg``
         (participants' mean over their complete experimental runs).
     group_test : dict
         ``{"method": "one-way ANOVA", "statistic": F, "p_value": p, "n_groups": k,
-        "balanced": bool, "expected_groups": k_protocol or None, "note": why undefined}``.
+        "balanced": bool, "expected_groups": k_protocol or None, "note": why undefined}``;
+        balanced when every group present has as many participants and, if the protocol's
+        number of groups is known, that many groups are present.
     few_steps : pandas.DataFrame
         Complete experimental runs with fewer than :data:`MIN_RUN_STEPS` steps:
         ``participant``, ``session``, ``run``, ``condition``, ``steps``.
@@ -108,8 +134,10 @@ class StudyAnalysis:
     """
 
     study: StudyRuns
+    analyzable: pd.DataFrame
     conditions: pd.DataFrame
     contrasts: pd.DataFrame
+    differences: pd.DataFrame
     pairs: pd.DataFrame
     exclusions: pd.DataFrame
     order: pd.DataFrame
@@ -246,6 +274,10 @@ def pair_runs(runs: pd.DataFrame, a: str, b: str) -> tuple[pd.DataFrame, pd.Data
                 reason = f"missing block (no analyzable {other} run)"
             elif not run.lights:
                 reason = "no lights recorded (scenario, seed): never paired"
+            elif not len(partners):
+                count = int((unknown["condition"] == other).sum())
+                reason = (f"its {other} run has no lights recorded (scenario, seed): never paired" if count == 1 else
+                          f"its {count} {other} runs have no lights recorded (scenario, seed): never paired")
             elif not (partners["lights"] == run.lights).any():
                 reason = f"different lights (scenario {run.scenario}, seed {int(run.seed)})"
             else:
@@ -269,29 +301,45 @@ def _exclusions_frame(rows: list[dict]) -> pd.DataFrame:
 
 
 def _per_participant(pairs: pd.DataFrame) -> pd.DataFrame:
-    return pairs.groupby("participant", sort=True)[["mpg_a", "mpg_b", "difference_mpg"]].mean()
+    return pairs.groupby("participant", sort=True).agg(
+        mpg_a=("mpg_a", "mean"), mpg_b=("mpg_b", "mean"), difference_mpg=("difference_mpg", "mean"),
+        n_pairs=("difference_mpg", "size"))
 
 
-def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str) -> tuple[list[dict], tuple[str, ...]]:
-    """The rows of ``contrasts`` for ``a``-``b`` (one per method) and the model's warnings."""
+def _differences(means: pd.DataFrame, a: str, b: str) -> pd.DataFrame:
+    rows = [{"contrast": f"{a}-{b}", "condition_a": a, "condition_b": b, "participant": participant,
+             "n_pairs": int(row.n_pairs), "difference_mpg": float(row.difference_mpg)}
+            for participant, row in means.iterrows()]
+    return _integers(_frame(rows, DIFFERENCE_COLUMNS), ("n_pairs",))
+
+
+def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str
+                   ) -> tuple[list[dict], pd.DataFrame, tuple[str, ...]]:
+    """The rows of ``contrasts`` for ``a``-``b`` (one per method), the participants'
+    differences and the model's warnings."""
     contrast = f"{a}-{b}"
     of_both = runs[runs["condition"].isin((a, b))]
     paired_out = len(of_both) - 2 * len(pairs)
     means = _per_participant(pairs)
-    several = int((pairs.groupby("participant").size() > 1).sum()) if len(pairs) else 0
+    several = int((means["n_pairs"] > 1).sum())
     averaged = ("" if not several else "the difference of 1 participant is a mean of several pairs" if several == 1
                 else f"the differences of {several} participants are means of several pairs")
     rows = []
 
-    def row(method, value, low, high, n, p, n_excluded, note):
+    def row(method, value, low, high, n, p, n_excluded, note, formula=""):
         rows.append({"contrast": contrast, "estimate_mpg": value, "ci_low": low, "ci_high": high, "method": method,
-                     "n_participants": n, "p_value": p, "n_excluded": n_excluded, "note": note})
+                     "n_participants": n, "p_value": p, "n_excluded": n_excluded, "note": note,
+                     "condition_a": a, "condition_b": b, "formula": formula})
 
     n = len(means)
     for method, estimator in (("paired-t", paired_difference), ("bootstrap-bca", bootstrap_paired_difference)):
         if n < 2:
             row(method, np.nan, np.nan, np.nan, n, np.nan, paired_out, "; ".join(
                 filter(None, ["fewer than 2 pairs" if n else "no pairs", averaged])))
+            continue
+        if method == "bootstrap-bca" and n < MIN_BOOTSTRAP_PARTICIPANTS:
+            row(method, float(means["difference_mpg"].mean()), np.nan, np.nan, n, np.nan, paired_out, "; ".join(
+                filter(None, [f"fewer than {MIN_BOOTSTRAP_PARTICIPANTS} participants for a bootstrap", averaged])))
             continue
         estimate = estimator(means["mpg_a"].to_numpy(), means["mpg_b"].to_numpy(), LEVEL)
         p = np.nan
@@ -302,8 +350,8 @@ def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str) -> t
         row(method, estimate.value, estimate.low, estimate.high, n, p, paired_out,
             "; ".join(filter(None, [estimate.undefined, averaged])))
     fit, both, unused = contrast_model(runs, a, b)
-    row("mixed-model", fit.estimate, fit.low, fit.high, both, fit.p_value, unused, fit.note)
-    return rows, tuple(f"mixed model {contrast}: {w}" for w in fit.warnings)
+    row("mixed-model", fit.estimate, fit.low, fit.high, both, fit.p_value, unused, fit.note, fit.formula)
+    return rows, _differences(means, a, b), tuple(f"mixed model {contrast}: {w}" for w in fit.warnings)
 
 
 def _mean_interval(values) -> tuple[float, float, float]:
@@ -327,16 +375,23 @@ def _nanmean(values) -> float:
     return float(np.mean(values[np.isfinite(values)])) if np.isfinite(values).any() else np.nan
 
 
+def _participants_means(runs: pd.DataFrame, columns) -> pd.DataFrame:
+    """Each participant's mean of ``columns`` over ``runs`` (NaN skipped)."""
+    return runs.groupby("participant", sort=True)[list(columns)].mean()
+
+
 def _conditions(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per condition, means of the participants' means over their analyzable runs."""
     rows = []
     for condition in ordered_conditions(runs["condition"].dropna().astype(str)):
         of = runs[(runs["condition"] == condition) & runs["analyzable"]]
-        mean, low, high = _mean_interval(of["mpg"])
-        rows.append({"condition": condition, "n_runs": len(of), "n_participants": of["participant"].nunique(),
+        means = _participants_means(of, ("mpg", "rms_error_mps2", "saturated_share"))
+        mean, low, high = _mean_interval(means["mpg"])
+        rows.append({"condition": condition, "n_runs": len(of), "n_participants": len(means),
                      "mean_mpg": mean, "ci_low": low, "ci_high": high,
-                     "sd_mpg": float(of["mpg"].std(ddof=1)) if len(of) > 1 else np.nan,
-                     "mean_rms_error_mps2": _nanmean(of["rms_error_mps2"]),
-                     "mean_saturated_share": _nanmean(of["saturated_share"])})
+                     "sd_mpg": float(means["mpg"].std(ddof=1)) if len(means) > 1 else np.nan,
+                     "mean_rms_error_mps2": _nanmean(means["rms_error_mps2"]),
+                     "mean_saturated_share": _nanmean(means["saturated_share"])})
     return _frame(rows, CONDITION_COLUMNS)
 
 
@@ -350,12 +405,14 @@ def _order(runs: pd.DataFrame) -> tuple[pd.DataFrame, tuple[str, ...]]:
 
 
 def _positions(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per block position, means of the participants' means over their analyzable runs there."""
     rows = []
     data = runs[runs["analyzable"] & np.isfinite(runs["position"])]
     for position, of in data.groupby("position", sort=True):
-        mean, low, high = _mean_interval(of["mpg"])
-        rows.append({"position": int(position), "n_runs": len(of), "mean_mpg": mean, "ci_low": low, "ci_high": high,
-                     "mean_q_max_row_change": _nanmean(of["q_max_row_change"])})
+        means = _participants_means(of, ("mpg", "q_max_row_change"))
+        mean, low, high = _mean_interval(means["mpg"])
+        rows.append({"position": int(position), "n_runs": len(of), "n_participants": len(means), "mean_mpg": mean,
+                     "ci_low": low, "ci_high": high, "mean_q_max_row_change": _nanmean(means["q_max_row_change"])})
     return _frame(rows, POSITION_COLUMNS)
 
 
@@ -369,6 +426,8 @@ def _groups(runs: pd.DataFrame, expected_groups: int | None) -> tuple[pd.DataFra
             for group, of in by_participant.groupby("group", sort=True)]
     groups = _frame(rows, GROUP_COLUMNS)
     counts = groups["n_participants"].tolist()
+    # every group present equally full, and as many present as the protocol has (a fixed order's one group
+    # of a protocol with several, or fewer groups than it has, is unbalanced)
     balanced = bool(counts) and len(set(counts)) == 1 and expected_groups in (None, len(counts))
     test = {"method": "one-way ANOVA", "statistic": np.nan, "p_value": np.nan, "n_groups": len(counts),
             "balanced": balanced, "expected_groups": expected_groups, "note": ""}
@@ -394,6 +453,12 @@ def _few_steps(runs: pd.DataFrame) -> pd.DataFrame:
     return few
 
 
+def _analyzable(source: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
+    """The analyzable runs of ``runs`` as they were read (``source``'s values, :data:`RUN_COLUMNS`)."""
+    chosen = runs.index[runs["analyzable"]]
+    return source.reindex(columns=list(RUN_COLUMNS)).loc[chosen].reset_index(drop=True)
+
+
 def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups: int | None = None) -> StudyAnalysis:
     """Every table of the analysis of ``study`` (see :class:`StudyAnalysis`; docs/design.md §12.2).
 
@@ -406,26 +471,34 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
     expected_groups : int, optional
         The protocol's number of counterbalancing groups (:meth:`Protocol.groups`): the
         groups are balanced only if that many are present, each with as many
-        participants. The runs do not name their protocol, so by default balance means
-        equal counts in the groups present.
+        participants. By default ``study.protocol_groups`` (the protocol the runs name,
+        when it loads); when that is unknown too, balance means equal counts in the groups
+        present.
 
     Returns
     -------
     StudyAnalysis
     """
-    runs = _prepared(study.runs)
-    rows, pairs, exclusions, notes = [], [], [], []
+    if expected_groups is None:
+        expected_groups = getattr(study, "protocol_groups", None)
+    source = study.runs.reset_index(drop=True)
+    runs = _prepared(source)
+    rows, differences, pairs, exclusions, notes = [], [], [], [], []
     for a, b in dict.fromkeys(tuple(c) for c in contrasts):
-        contrast_pairs, contrast_exclusions = pair_runs(study.runs, a, b)
-        contrast_rows, contrast_notes = _contrast_rows(runs, contrast_pairs, a, b)
+        contrast_pairs, contrast_exclusions = pair_runs(source, a, b)
+        contrast_rows, contrast_differences, contrast_notes = _contrast_rows(runs, contrast_pairs, a, b)
         rows += contrast_rows
         notes += contrast_notes
+        differences.append(contrast_differences)
         pairs.append(contrast_pairs)
         exclusions.append(contrast_exclusions)
     order, order_notes = _order(runs)
     groups, group_test = _groups(runs, expected_groups)
     return StudyAnalysis(
-        study=study, conditions=_conditions(runs), contrasts=_frame(rows, CONTRAST_TABLE_COLUMNS),
+        study=study, analyzable=_analyzable(source, runs), conditions=_conditions(runs),
+        contrasts=_frame(rows, CONTRAST_TABLE_COLUMNS),
+        differences=(pd.concat(differences, ignore_index=True) if differences
+                     else _integers(_frame([], DIFFERENCE_COLUMNS), ("n_pairs",))),
         pairs=pd.concat(pairs, ignore_index=True) if pairs else _pairs_frame([]),
         exclusions=pd.concat(exclusions, ignore_index=True) if exclusions else _exclusions_frame([]),
         order=order, positions=_positions(runs), groups=groups, group_test=group_test, few_steps=_few_steps(runs),

@@ -19,9 +19,18 @@ Where a value comes from:
 * else NaN.
 
 ``position`` and ``practice`` are the sidecar's (recorded since issue 12). Older runs fall
-back: a run is the practice block if its block is named ``practice`` or it is its
-session's first run; ``position`` is 0 for a practice run, else its rank by run number
-among the session's experimental runs since the last practice run (1, 2, ...).
+back: a run is the practice block if its block has the name of its protocol's practice
+block (``practice`` when the protocol does not load) or it is its session's first run;
+``position`` is 0 for a practice run, else its rank by run number among the session's
+experimental runs since the last practice run (1, 2, ...).
+
+The protocol a run names is its sidecar's ``protocol_source``: ``default`` (the shipped
+protocol) or the TOML file given to ``driverloop session --protocol``, as given there
+(so a relative path is tried from where analyze runs, then from the recordings root).
+Only its structure is read (the practice block's name, the counterbalancing groups), not
+whether its scenarios still load. A protocol that is gone, does not read, or whose
+``name`` is no longer the runs' ``protocol`` is warned of, never an error: old studies
+are read as they stand.
 """
 
 import csv
@@ -31,6 +40,7 @@ import json
 import math
 import os
 import re
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +48,10 @@ import numpy as np
 import pandas as pd
 
 from sim.fuel import miles_per_gallon
+from study.configfile import build, read_toml
 from study.errors import InputError
+from study.lab.dataset import PARTICIPANTS_FILE, missing_dataset_files
+from study.lab.protocol import Protocol, load_protocol
 from study.lab.recorder import _read_sidecar
 
 RUN_COLUMNS = (
@@ -78,7 +91,10 @@ STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
 OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
 """Read when present (older step logs lack ``saturated``)."""
 RUN_NAME = re.compile(r"sub-([A-Za-z0-9]+)_ses-([0-9]+)_task-[A-Za-z0-9]+_run-([0-9]+)_beh\.(json|tsv)")
-DATASET_FILES = ("dataset_description.json", "participants.tsv")
+DEFAULT_PROTOCOL = "default"
+"""The ``protocol_source`` of a session run with the shipped protocol."""
+PRACTICE_BLOCK = "practice"
+"""The practice block's name when a run's protocol does not load (the shipped protocol's)."""
 _INTS = ("session", "run", "steps")
 _NULLABLE_INTS = ("group", "position", "seed", "red_violations", "collisions", "late_solves", "dropped_frames")
 _EXPECTED = {"int": "an integer", "count": "an integer >= 0", "number": "a finite number", "text": "a string",
@@ -109,13 +125,20 @@ class StudyRuns:
         (participant, session, run) -> :class:`RunModels`.
     warnings : tuple of str
         One line each: what is missing or doubtful but does not stop the analysis
-        (BIDS dataset files missing, as in older recordings; a live run skipped ...).
+        (BIDS dataset files missing, as in older recordings; a live run skipped; a
+        protocol that is gone ...).
+    protocol_groups : int or None
+        How many counterbalancing groups the protocol every run names has
+        (:meth:`study.lab.protocol.Protocol.groups`: 1 for a fixed order); None when the
+        runs name different protocols, or their protocol is gone or does not read (a
+        warning says which).
     """
 
     root: Path
     runs: pd.DataFrame
     models: dict
     warnings: tuple[str, ...]
+    protocol_groups: int | None = None
 
 
 def read_study(root: Path) -> StudyRuns:
@@ -131,9 +154,11 @@ def read_study(root: Path) -> StudyRuns:
     -------
     StudyRuns
         One row per run (see the module's docstring for where each value comes from),
-        the runs' Q-hat, and the warnings: BIDS dataset files missing, a group in
-        ``participants.tsv`` that disagrees with the runs', live or interrupted runs, a
-        step count that disagrees with the sidecar's.
+        the runs' Q-hat, the number of counterbalancing groups of their protocol, and
+        the warnings: BIDS dataset files missing, a group in ``participants.tsv`` that
+        disagrees with the runs', runs naming different protocols or a protocol that
+        does not read, live or interrupted runs, a step count that disagrees with the
+        sidecar's.
 
     Raises
     ------
@@ -160,10 +185,12 @@ def read_study(root: Path) -> StudyRuns:
         rows.append(row)
         models[key] = model
         warnings.extend(notes)
-    _place_in_sessions(rows)
+    protocols, protocol_notes = _protocols(root, rows)
+    _place_in_sessions(rows, {source: p.practice.name for source, p in protocols.items() if p is not None})
     runs = _table(rows)
-    warnings = _dataset_warnings(root, runs) + warnings
-    return StudyRuns(root, runs, models, tuple(warnings))
+    groups = _protocol_groups(rows, protocols)
+    warnings = _dataset_warnings(root, runs) + protocol_notes + warnings
+    return StudyRuns(root, runs, models, tuple(warnings), groups)
 
 
 # -- finding the runs ------------------------------------------------------------------
@@ -247,7 +274,8 @@ def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
         "dropped_frames": get("dropped_frames", "count"), "frame_ms_p99": get("frame_ms_p99", "number"),
         "q_max_row_change": q_max_row_change(before, after, bins_before, bins_after),
         "advice": get("advice", "text"), "input": _input(path, sidecar.get("input")),
-    }
+        "protocol": get("protocol", "text"), "protocol_source": get("protocol_source", "text"),
+    }  # protocol and protocol_source are not RUN_COLUMNS: read_study uses them, the table leaves them out
     return row, RunModels(before, after, bins_before, bins_after), notes
 
 
@@ -446,8 +474,9 @@ def _read_steps(path: Path, running: bool) -> pd.DataFrame:
 
 
 # -- the study -------------------------------------------------------------------------
-def _place_in_sessions(rows: list[dict]) -> None:
-    """Fill ``practice`` and ``position`` where the sidecar lacks them (see the module's docstring)."""
+def _place_in_sessions(rows: list[dict], practice_names: dict) -> None:
+    """Fill ``practice`` and ``position`` where the sidecar lacks them (see the module's docstring);
+    ``practice_names``: protocol_source -> its practice block's name, for the protocols that read."""
     sessions = {}
     for row in rows:
         sessions.setdefault((row["participant"], row["session"]), []).append(row)
@@ -457,7 +486,8 @@ def _place_in_sessions(rows: list[dict]) -> None:
         for row in session_rows:
             if row["practice"] is None:
                 row["practice"] = (row["position"] == 0 if row["position"] is not None
-                                   else row["block"] == "practice" or row["run"] == first)
+                                   else row["block"] == practice_names.get(row["protocol_source"], PRACTICE_BLOCK)
+                                   or row["run"] == first)
             since_practice = 0 if row["practice"] else since_practice + 1
             if row["position"] is None:
                 row["position"] = since_practice
@@ -481,8 +511,8 @@ def _table(rows: list[dict]) -> pd.DataFrame:
 def _dataset_warnings(root: Path, runs: pd.DataFrame) -> list[str]:
     """The BIDS dataset files missing at the root, and groups that disagree with participants.tsv."""
     notes = [f"{root / name} is missing: not a BIDS dataset (recordings made before driverloop wrote it); "
-             "driverloop session writes it" for name in DATASET_FILES if not (root / name).is_file()]
-    path = root / "participants.tsv"
+             "driverloop session writes it" for name in missing_dataset_files(root)]
+    path = root / PARTICIPANTS_FILE
     if not path.is_file():
         return notes
     try:
@@ -507,3 +537,75 @@ def _dataset_warnings(root: Path, runs: pd.DataFrame) -> list[str]:
             notes.append(f"{path}: {label}'s group is {listed_group.strip()}, but its runs' sidecars say "
                          f"{', '.join(map(str, recorded))}")
     return notes
+
+
+# -- the protocol ----------------------------------------------------------------------
+def _protocols(root: Path, rows: list[dict]) -> tuple[dict, list[str]]:
+    """protocol_source -> the :class:`Protocol` it names (None if it does not read), for each
+    source the runs name, and one warning per protocol that does not read."""
+    names = {}
+    for row in rows:
+        if row["protocol_source"] is not None:
+            names.setdefault(row["protocol_source"], set()).add(row["protocol"])
+    protocols, notes = {}, []
+    for source, recorded in names.items():
+        protocol, note = _read_protocol(root, source)
+        if protocol is not None and protocol.name not in recorded:
+            shown = ", ".join(sorted(map(str, recorded)))
+            protocol, note = None, (f"{source}: names protocol {protocol.name}, but the runs recorded with it say "
+                                    f"{shown} (it changed since): its counterbalancing groups are not checked")
+        protocols[source] = protocol
+        if note:
+            notes.append(note)
+    named = Counter((row["protocol"], row["protocol_source"]) for row in rows)
+    if len(named) > 1:
+        shown = ", ".join(f"{name or 'an unnamed protocol'} (protocol_source {source or 'not recorded'}, "
+                          f"{count} run{'s' * (count > 1)})" for (name, source), count in sorted(
+                              named.items(), key=lambda item: (-item[1], str(item[0]))))
+        notes.append(f"the runs name {len(named)} protocols: {shown}; their counterbalancing groups are not checked")
+    elif None in {source for _, source in named}:
+        notes.append("the runs do not record their protocol_source: their counterbalancing groups are not checked")
+    return protocols, notes
+
+
+def _read_protocol(root: Path, source: str) -> tuple[Protocol | None, str | None]:
+    """The protocol ``source`` names (its structure: the fields of :class:`Protocol`) or None
+    with a warning. A relative path is tried as given, then relative to ``root``."""
+    unchecked = "its counterbalancing groups are not checked"
+    if source == DEFAULT_PROTOCOL:
+        return load_protocol(None), None
+    given = Path(source)
+    candidates = [given] if given.is_absolute() else [given, root / given]
+    found = next((p for p in candidates if _exists(p)), None)
+    if found is None:
+        tried = ("" if given.is_absolute() else
+                 f" (a path relative to where driverloop session ran: tried from where analyze runs, {_here()}, "
+                 f"and from the recordings root, {root})")
+        return None, f"{source}: the runs' protocol file is gone{tried}; {unchecked}"
+    try:
+        return build(Protocol, read_toml(found), str(found)), None
+    except (InputError, OSError) as exc:
+        return None, f"the runs' protocol does not read: {exc}; {unchecked}"
+
+
+def _protocol_groups(rows: list[dict], protocols: dict) -> int | None:
+    """The counterbalancing groups of the one protocol every run names, else None."""
+    named = {(row["protocol"], row["protocol_source"]) for row in rows}
+    if len(named) != 1:
+        return None
+    protocol = protocols.get(named.pop()[1])
+    return None if protocol is None else protocol.groups()
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):  # a name too long, a NUL byte: no such file
+        return False
+
+
+def _here() -> str:
+    try:
+        return str(Path.cwd())
+    except OSError:
+        return "a folder that is gone"
