@@ -16,7 +16,8 @@ from scipy import stats
 
 from study.analysis import figures as figures_module
 from study.analysis.figures import draw_figures, q_hat_choice
-from study.analysis.report import build_report, sides, weaknesses
+from study.analysis.checks import all_checks, flags, weaknesses
+from study.analysis.report import build_report
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis
 from study.analysis.runs import RUN_COLUMNS, RunModels, StudyRuns
 from study.lab.protocol import williams_order
@@ -70,14 +71,18 @@ def t_interval(values) -> tuple[float, float, float]:
     return float(values.mean()), float(ci.low), float(ci.high)
 
 
-def analysis_of(runs: pd.DataFrame, models: dict, warnings=(), order=(0.05, -0.2, 0.3)) -> StudyAnalysis:
+MIXED_FORMULA = "mpg ~ C(condition, Treatment(reference='{b}')) + position"
+
+
+def analysis_of(runs: pd.DataFrame, models: dict, warnings=(), order=(0.05, -0.2, 0.3), expected_groups=6,
+                order_note="") -> StudyAnalysis:
     """The tables of StudyAnalysis, computed here the simplest way (not by analyze_study)."""
     good = runs[(runs["status"] == "complete") & ~runs["recovered"] & ~runs["practice"] & runs["mpg"].notna()]
     conditions = pd.DataFrame([{"condition": c, "n_runs": len(r), "n_participants": r["participant"].nunique(),
                                 **dict(zip(("mean_mpg", "ci_low", "ci_high"), t_interval(r["mpg"]))),
                                 "sd_mpg": r["mpg"].std(), "mean_rms_error_mps2": 0.3, "mean_saturated_share": 0.02}
                                for c, r in good.groupby("condition")])
-    contrasts, pairs, exclusions = [], [], []
+    contrasts, differences, pairs, exclusions = [], [], [], []
     for a, b in CONTRASTS:
         name = f"{a}-{b}"
         wide = good.pivot_table(index="participant", columns="condition", values="mpg")
@@ -88,13 +93,17 @@ def analysis_of(runs: pd.DataFrame, models: dict, warnings=(), order=(0.05, -0.2
         for participant, row in both.iterrows():
             pairs.append({"contrast": name, "participant": participant, "scenario": "paper-1", "seed": 1,
                           "mpg_a": row[a], "mpg_b": row[b], "difference_mpg": row[a] - row[b]})
+            differences.append({"contrast": name, "condition_a": a, "condition_b": b, "participant": participant,
+                                "n_pairs": 1, "difference_mpg": row[a] - row[b]})
         t = paired_difference(both[a], both[b])
         boot = bootstrap_paired_difference(both[a], both[b])
         for method, e in (("paired-t", t), ("bootstrap-bca", boot),
                           ("mixed-model", replace(t, value=t.value + 0.01))):
             contrasts.append({"contrast": name, "estimate_mpg": e.value, "ci_low": e.low, "ci_high": e.high,
                               "method": method, "n_participants": e.n, "p_value": 0.01,
-                              "n_excluded": len(runs["participant"].unique()) - len(both), "note": e.undefined})
+                              "n_excluded": len(runs["participant"].unique()) - len(both), "note": e.undefined,
+                              "condition_a": a, "condition_b": b,
+                              "formula": MIXED_FORMULA.format(b=b) if method == "mixed-model" else ""})
     experimental = good[good["position"] > 0]
     positions = pd.DataFrame([{"position": p, "n_runs": len(r),
                                **dict(zip(("mean_mpg", "ci_low", "ci_high"), t_interval(r["mpg"]))),
@@ -106,17 +115,21 @@ def analysis_of(runs: pd.DataFrame, models: dict, warnings=(), order=(0.05, -0.2
     estimate, low, high = order
     few = good[good["steps"] < MIN_RUN_STEPS][["participant", "session", "run", "condition", "steps"]]
     return StudyAnalysis(
-        study=StudyRuns(Path("/lab/recordings"), runs, models, tuple(warnings)),
+        study=StudyRuns(Path("/lab/recordings"), runs, models, tuple(warnings)), analyzable=good,
         conditions=conditions, contrasts=pd.DataFrame(contrasts),
+        differences=pd.DataFrame(differences, columns=["contrast", "condition_a", "condition_b", "participant",
+                                                       "n_pairs", "difference_mpg"]),
         pairs=pd.DataFrame(pairs, columns=["contrast", "participant", "scenario", "seed", "mpg_a", "mpg_b",
                                            "difference_mpg"]),
         exclusions=pd.DataFrame(exclusions, columns=["contrast", "participant", "session", "run", "condition",
                                                      "reason"]),
         order=pd.DataFrame([{"term": "position", "estimate_mpg": estimate, "ci_low": low, "ci_high": high,
-                             "p_value": 0.5, "method": "mixed-model", "n_participants": runs["participant"].nunique()}]),
+                             "p_value": 0.5, "method": "mixed-model", "n_participants": runs["participant"].nunique(),
+                             "note": order_note}]),
         positions=positions, groups=groups,
         group_test={"method": "one-way ANOVA", "statistic": 0.4, "p_value": 0.83, "n_groups": len(groups),
-                    "balanced": groups["n_participants"].nunique() == 1, "expected_groups": 6},
+                    "balanced": groups["n_participants"].nunique() == 1 and expected_groups in (None, len(groups)),
+                    "expected_groups": expected_groups},
         few_steps=few, model_notes=())
 
 
@@ -207,9 +220,11 @@ def test_a_clean_study_has_no_weakness_and_says_what_it_checked(clean):
     assert weaknesses(clean) == []
     weak = section(report, "What weakens the result")
     assert "No check found a weakness." in weak
-    assert "The 6 counterbalancing groups hold 2 participants each." in weak
+    assert "The 6 counterbalancing groups of the protocol hold 2 participants each." in weak
     assert "No run was aborted, recovered or left running: all 48 runs are complete." in weak
-    assert f"Every complete experimental run has at least {MIN_RUN_STEPS} recorded steps." in weak
+    assert f"No complete experimental run has fewer than {MIN_RUN_STEPS} recorded steps." in weak
+    assert "Position can be told from condition: over the 12 participants with analyzable runs, passive at " \
+        "positions 1, 2, 3" in weak
     assert "The block-position effect, +0.05 mpg per block (mixed model 95% interval [-0.20, +0.30]), includes 0" \
         in weak
 
@@ -271,10 +286,16 @@ def test_nan_is_never_printed_and_undefined_estimates_say_why(clean):
     assert "n/a" in report
 
 
-def test_contrast_names_split_where_both_sides_are_conditions():
-    assert sides("paper-smpc-passive", ["none"]) == ("paper-smpc", "passive")
-    assert sides("personalised-paper-smpc", []) == ("personalised", "paper-smpc")
-    assert sides("a-b-c", ["a-b", "c"]) == ("a-b", "c")
+def test_a_contrast_names_its_conditions_from_its_rows_not_by_splitting_its_name(clean):
+    renamed = {"personalised": "a-b", "passive": "c"}
+    table = clean.contrasts.copy()
+    mine = table["contrast"] == "personalised-passive"
+    table.loc[mine, "contrast"] = "a-b-c"
+    table.loc[mine, ["condition_a", "condition_b"]] = [renamed["personalised"], renamed["passive"]]
+    differences = clean.differences.replace({"contrast": {"personalised-passive": "a-b-c"}})
+    said = section(build_report(replace(clean, contrasts=table, differences=differences), [], META), "Conclusions")
+    assert "Condition a-b changed fuel economy by" in said and "against condition c (paired t" in said
+    assert "drove more mpg under a-b than under c" in said
 
 
 def test_the_figures_are_drawn_and_linked_relative_to_the_report(tmp_path, clean):
@@ -348,4 +369,138 @@ def test_the_report_of_recordings_read_and_analyzed_quotes_its_tables(tmp_path):
     assert not re.search(r"\bnan\b", report, re.I)
     cells = set(re.findall(r"[+-]?\d+(?:\.\d+)?", tables_part(report)))
     assert [n for n in re.findall(r"[+-]?\d+\.\d+", section(report, "Conclusions")) if n not in cells] == []
-    assert all(w.startswith("Reading the recordings:") for w in weaknesses(analysis)) and weaknesses(analysis)
+    unbalanced, *reading = weaknesses(analysis)  # 4 participants in 4 of the default protocol's 6 groups
+    assert unbalanced.startswith("The counterbalancing groups are unbalanced: group 1 holds 1 participant, ")
+    assert "; 2 of the protocol's 6 groups hold nobody" in unbalanced
+    assert reading and all(w.startswith("Reading the recordings:") for w in reading)
+
+
+# -- review findings: the report says what the tables say ---------------------------------
+def test_the_mixed_model_sentence_quotes_the_formula_as_fitted(clean):
+    fitted = "mpg ~ C(condition, Treatment(reference='passive')) + C(lights)"
+    analysis = with_contrast(clean, "personalised-passive", "mixed-model", formula=fitted,
+                             note="C(lights) added: the runs span 2 lights; fitted without position, which cannot be "
+                                  "told from condition here (the estimate includes any order effect)")
+    said = section(build_report(analysis, [], META), "Conclusions")
+    assert f"The mixed model `{fitted}` with a random intercept per participant estimates" in said
+    assert "+ position" not in fitted and "mpg ~ condition + position" not in said
+    assert f"The mixed model `{MIXED_FORMULA.format(b='passive')}` with a random intercept" in said  # paper-smpc's
+
+
+def test_a_mixed_model_fitted_without_position_is_flagged_naming_its_formula(clean):
+    fitted = "mpg ~ C(condition, Treatment(reference='passive'))"
+    analysis = with_contrast(clean, "paper-smpc-passive", "mixed-model", formula=fitted)
+    flagged = weaknesses(analysis)
+    assert (f"The mixed model of paper-smpc-passive was fitted without position (`{fitted}`), which cannot be told "
+            "from condition in its runs: its estimate includes any order effect.") in flagged
+    assert flags(all_checks(analysis))["fitted_without_position"] == ["paper-smpc-passive"]
+    assert weaknesses(clean) == [] and flags(all_checks(clean))["fitted_without_position"] == []
+
+
+def fixed_order_runs(n_participants: int = 3) -> tuple[pd.DataFrame, dict]:
+    """Every participant drives the blocks in the same order (group 1 of a 6-group protocol)."""
+    runs, models = make_runs(n_participants)
+    runs["group"] = 1
+    for participant, mine in runs[~runs["practice"]].groupby("participant"):
+        order = {"passive": 1, "personalised": 2, "paper-smpc": 3}
+        runs.loc[mine.index, "position"] = mine["condition"].map(order)
+    return runs, models
+
+
+def test_a_fixed_order_is_flagged_and_not_listed_as_checked_without_a_finding():
+    runs, models = fixed_order_runs()
+    analysis = analysis_of(runs, models, order=(np.nan, np.nan, np.nan),
+                           order_note="position cannot be told from condition (a fixed order?)")
+    report = build_report(analysis, [], META)
+    flagged = section(report, "What weakens the result").split("Checked without a finding:")
+    said = ("Position cannot be told from condition: over the 3 participants with analyzable runs, passive at "
+            "position 1; personalised at position 2; paper-smpc at position 3 (a fixed order), so no order effect "
+            "can be estimated and any there is lies inside every contrast.")
+    assert said in flagged[0] and "cannot be told from condition" not in flagged[1]
+    assert "block-position effect was not estimated" not in report
+    assert flags(all_checks(analysis))["fixed_order"] is True
+
+
+def test_participants_in_one_of_the_protocols_groups_are_unbalanced_with_the_empty_groups_counted():
+    runs, models = fixed_order_runs()
+    analysis = analysis_of(runs, models, expected_groups=6)
+    said = ("The counterbalancing groups are unbalanced: group 1 holds 3 participants; 5 of the protocol's 6 groups "
+            "hold nobody: block order is not spread evenly over the conditions")
+    assert any(said in s for s in weaknesses(analysis))
+    found = flags(all_checks(analysis))
+    assert found["unbalanced_groups"] is True and found["empty_groups"] == 5
+    unknown = analysis_of(runs, models, expected_groups=None)
+    assert not flags(all_checks(unknown))["unbalanced_groups"]
+    said = "The 1 counterbalancing group recorded holds 3 participants (the runs name no protocol whose number"
+    assert any(said in c.sentence for c in all_checks(unknown))
+
+
+def test_no_analyzable_run_with_a_group_is_told_apart_from_no_group_recorded():
+    runs, models = make_runs(n_participants=3)
+    runs["status"], runs["group"] = "aborted", 1
+    aborted = analysis_of(runs, models)
+    assert aborted.groups.empty
+    said = weaknesses(aborted)[0]
+    assert said == ("No analyzable run (complete, not recovered, experimental, with an mpg) has a counterbalancing "
+                    "group, though all 12 runs read record group 1: whether block order is balanced cannot be "
+                    "checked.")
+    runs["group"] = np.nan
+    assert weaknesses(analysis_of(runs, models))[0] == ("No run records a counterbalancing group: whether block "
+                                                         "order is balanced cannot be checked.")
+
+
+def with_changes(analysis: StudyAnalysis, changes: dict) -> StudyAnalysis:
+    """``analysis`` whose positions table has these Q-hat changes (position -> value; absent: no row)."""
+    rows = pd.DataFrame([{"position": p, "n_runs": 12, "mean_mpg": 38.0, "ci_low": 37.0, "ci_high": 39.0,
+                          "mean_q_max_row_change": v} for p, v in changes.items()])
+    return replace(analysis, positions=rows)
+
+
+@pytest.mark.parametrize("changes, said", [
+    ({1: 0.30, 2: 0.20, 3: 0.10}, "falls at every block, from 0.300 at position 1 to 0.100 at position 3: it settles."),
+    ({1: 0.1234, 2: 0.1232, 3: 0.1001}, "falls from 0.123 at position 1 to 0.100 at position 3, but not at every "
+                                        "block."),
+    ({1: 0.1234, 2: 0.1231, 3: 0.1229}, "stays at 0.123 from position 1 to 3."),
+    ({1: 0.30, 2: 0.20, 4: 0.10}, "falls from 0.300 at position 1 to 0.100 at position 4 at each of positions 1, 2, "
+                                  "4 (position 3 has no Q-hat change)."),
+    ({1: 0.30, 2: np.nan, 3: 0.10}, "falls from 0.300 at position 1 to 0.100 at position 3 at each of positions 1, "
+                                    "3 (position 2 has no Q-hat change)."),
+    ({1: 0.10, 2: 0.20, 3: 0.30}, "does not fall over the blocks: from 0.100 at position 1 to 0.300 at position 3."),
+    ({1: 0.10, 2: np.nan}, "Fewer than two experimental block positions have a Q-hat change (position 2 has no "
+                           "Q-hat change)"),
+])
+def test_the_q_hat_change_falls_at_every_block_only_as_printed_and_over_consecutive_positions(clean, changes, said):
+    report = build_report(with_changes(clean, changes), [], META)
+    assert said in section(report, "Block positions")
+
+
+def test_the_conditions_line_says_it_rests_on_analyzable_runs(clean):
+    said = section(build_report(clean, [], META), "Conclusions")
+    assert "Mean mpg over the participants' analyzable runs (complete, not recovered, experimental, with an mpg)" \
+        in said and "complete experimental runs" not in said
+
+
+def test_below_eight_participants_the_bootstrap_gives_its_estimate_without_an_interval(clean):
+    analysis = with_contrast(clean, "personalised-passive", "bootstrap-bca", ci_low=np.nan, ci_high=np.nan,
+                             note="fewer than 8 participants for a bootstrap")
+    value = analysis.contrasts.query("contrast == 'personalised-passive' and method == 'bootstrap-bca'").iloc[0]
+    said = section(build_report(analysis, [], META), "Conclusions")
+    assert (f"The BCa bootstrap gives {value.estimate_mpg:+.2f} mpg with no bootstrap interval (fewer than 8 "
+            "participants for a bootstrap).") in said
+
+
+@settings(max_examples=25, deadline=None)
+@given(aborted=st.sets(st.integers(0, 47), max_size=10), running=st.sets(st.integers(0, 47), max_size=4))
+def test_the_json_flags_are_the_numbers_of_the_reports_checks(aborted, running):
+    runs, models = make_runs()
+    runs.loc[runs.index[sorted(aborted)], "status"] = "aborted"
+    runs.loc[runs.index[sorted(running - aborted)], "status"] = "running"
+    analysis = analysis_of(runs, models)
+    found = all_checks(analysis)
+    numbers = flags(found)
+    assert numbers["aborted_runs"] == len(aborted) and numbers["running_runs"] == len(running - aborted)
+    assert numbers["excluded_from_pairing"] == len(analysis.exclusions)
+    assert numbers["unbalanced_groups"] == any(c.flagged for c in found if c.topic == "groups")
+    report = build_report(analysis, [], META)
+    for c in found:
+        assert f"- {c.sentence}" in report

@@ -110,6 +110,20 @@ def test_json_is_one_strict_document_whose_contrasts_are_contrasts_tsv(analysis)
                 assert row[column] == pytest.approx(want, rel=1e-5)
 
 
+def test_json_flags_and_weaknesses_are_the_reports_own_checks(analysis):
+    _, out, _, stdout, _ = analysis
+    document = json.loads(stdout)
+    weak = (out / "report.md").read_text().split("## What weakens the result\n")[1].split("Checked without")[0]
+    assert [line[2:] for line in weak.splitlines() if line.startswith("- ")] == document["weaknesses"]
+    flags = document["flags"]
+    # four participants in groups 1-4 of the default protocol's six: two groups hold nobody
+    assert flags["unbalanced_groups"] is True and flags["empty_groups"] == 2
+    assert any("2 of the protocol's 6 groups hold nobody" in s for s in document["weaknesses"])
+    assert flags["aborted_runs"] == flags["running_runs"] == flags["few_steps_runs"] == 0
+    assert flags["fixed_order"] is False and flags["fitted_without_position"] == []
+    assert flags["reading_warnings"] == len(document["warnings"]) == 2
+
+
 def test_warnings_go_to_stderr_one_line_each(analysis):
     root, _, _, _, stderr = analysis
     assert stderr.splitlines() == [

@@ -31,7 +31,7 @@ import pytest
 from scipy import stats
 
 from sim.files import write_json_atomically
-from study.analysis.results import CONTRAST_COLUMNS, CONTRAST_METHODS, MIN_RUN_STEPS
+from study.analysis.results import CONTRAST_COLUMNS, CONTRAST_METHODS, MIN_BOOTSTRAP_PARTICIPANTS, MIN_RUN_STEPS
 from study.analysis.runs import RUN_COLUMNS
 from study.cli import main
 from study.lab.protocol import load_protocol, participant_number
@@ -190,7 +190,7 @@ def test_contrasts_tsv_has_the_contract_columns_first_and_three_methods_per_cont
     assert [row["contrast"] for row in study.document["contrasts"]] == list(contrasts["contrast"])
 
 
-def test_the_planted_effect_comes_out_negative_in_the_paired_t_and_mixed_model_rows(study):
+def test_the_planted_effect_comes_out_negative_in_every_method_without_a_bootstrap_interval_for_six(study):
     contrasts = study.table("contrasts.tsv").set_index(["contrast", "method"])
     runs = study.table("runs.tsv")
     experimental = runs[~runs["practice"].astype(bool)].pivot(index="participant", columns="condition", values="mpg")
@@ -202,7 +202,12 @@ def test_the_planted_effect_comes_out_negative_in_the_paired_t_and_mixed_model_r
                                [difference, interval.low, interval.high], rtol=1e-4)
     assert t_row["estimate_mpg"] < 0 and t_row["ci_high"] < 0  # larger errors waste fuel
     assert contrasts.loc[(PLANTED_CONTRAST, "mixed-model"), "estimate_mpg"] < 0
-    assert contrasts.loc[(PLANTED_CONTRAST, "bootstrap-bca"), "estimate_mpg"] < 0
+    boot = contrasts.loc[(PLANTED_CONTRAST, "bootstrap-bca")]
+    assert boot["estimate_mpg"] < 0  # the estimate's sign; six participants are too few for a BCa interval:
+    assert len(PARTICIPANTS) < MIN_BOOTSTRAP_PARTICIPANTS and np.isnan(boot["ci_low"]) and np.isnan(boot["ci_high"])
+    assert f"fewer than {MIN_BOOTSTRAP_PARTICIPANTS} participants" in boot["note"]
+    report = (study.out / "report.md").read_text()
+    assert f"with no bootstrap interval (fewer than {MIN_BOOTSTRAP_PARTICIPANTS} participants" in report
 
 
 def test_the_report_names_the_aborted_run_and_the_excluded_participant(study):
@@ -213,6 +218,8 @@ def test_the_report_names_the_aborted_run_and_the_excluded_participant(study):
     assert any("recovered" in w for w in study.document["weaknesses"])
     flags = study.document["flags"]
     assert flags["aborted_runs"] == 1 and flags["recovered_runs"] == 1 and flags["running_runs"] == 0
+    assert flags["unbalanced_groups"] is False and flags["empty_groups"] == 0  # one participant in each of 6 groups
+    assert "The 6 counterbalancing groups of the protocol hold 1 participant each." in "\n".join(lines)
     assert DURATION_S / 0.5 < MIN_RUN_STEPS  # the CI's short blocks (0.5 s steps) are flagged as such:
     assert flags["few_steps_runs"] == 6 * 3 - 1 - 1  # every complete experimental run, all but the lost and recovered
 

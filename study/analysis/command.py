@@ -18,7 +18,8 @@ import pandas as pd
 from sim import software_version
 from sim.files import write_text_atomically
 from study.analysis.figures import draw_figures
-from study.analysis.report import build_report, weaknesses
+from study.analysis.checks import all_checks, flags
+from study.analysis.report import build_report
 from study.analysis.results import CONTRAST_COLUMNS, DEFAULT_CONTRASTS, analyze_study, parse_contrast
 from study.analysis.runs import RUN_COLUMNS, read_study
 from study.errors import InputError
@@ -89,7 +90,7 @@ def run(args) -> int:
     if args.overwrite:
         _remove_stale_figures(out / FIGURES, figures)
     meta = {"root": str(root), "out": str(out), "software_version": software_version(),
-            "command": command_line(args), "contrasts": list(contrasts)}
+            "command": command_line(args)}
     write_text_atomically(out / "report.md", build_report(analysis, figures, meta))
     for line in study.warnings:
         print(f"driverloop: warning: {line}", file=sys.stderr)
@@ -173,27 +174,17 @@ def counts(analysis) -> dict:
             "pairs": len(analysis.pairs), "exclusions": len(analysis.exclusions)}
 
 
-def flags(analysis) -> dict:
-    """What weakens the result, as numbers (the report says it in sentences)."""
-    runs, order, test = analysis.study.runs, analysis.order, analysis.group_test
-    low, high = (order[c].astype(float) for c in ("ci_low", "ci_high")) if not order.empty else ([], [])
-    effect = bool(any(lo > 0 or hi < 0 for lo, hi in zip(low, high) if math.isfinite(lo) and math.isfinite(hi)))
-    return {"unbalanced_groups": not bool(test.get("balanced", True)), "aborted_runs": int((runs["status"] ==
-                                                                                           "aborted").sum()),
-            "recovered_runs": int(runs["recovered"].sum()), "running_runs": int((runs["status"] == "running").sum()),
-            "order_effect_excludes_zero": effect, "few_steps_runs": len(analysis.few_steps),
-            "excluded_from_pairing": len(analysis.exclusions), "model_notes": list(analysis.model_notes)}
-
-
 def json_document(analysis, out: Path, written: list[Path], figures: list[Path]) -> dict:
     """What ``--json`` prints: the folder and files written, counts, the conditions, contrasts
-    (contract columns first) and exclusions, the reading's warnings, :func:`flags` and the
-    report's sentences of what weakens the result."""
+    (contract columns first) and exclusions, the reading's warnings, and what weakens the
+    result from the report's own checks (:mod:`study.analysis.checks`): their numbers as
+    ``flags`` (:func:`study.analysis.checks.flags`) and the flagged sentences as ``weaknesses``."""
+    found = all_checks(analysis)
     return {"out": str(out), "files": [str(p) for p in written], "figures": [str(p) for p in figures],
             "counts": counts(analysis), "conditions": records(analysis.conditions),
             "contrasts": records(first(analysis.contrasts, CONTRAST_COLUMNS)),
             "exclusions": records(analysis.exclusions), "warnings": list(analysis.study.warnings),
-            "flags": plain(flags(analysis)), "weaknesses": weaknesses(analysis)}
+            "flags": plain(flags(found)), "weaknesses": [c.sentence for c in found if c.flagged]}
 
 
 def _number(x, signed: bool = True) -> str:

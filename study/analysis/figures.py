@@ -18,10 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from study.analysis.results import StudyAnalysis
+from study.analysis.results import StudyAnalysis, ordered_conditions
 from study.analysis.runs import q_max_row_change
 from study.figures import plt, saved
-from study.lab.protocol import CONDITIONS
 
 MAX_PARTICIPANT_FIGURES = 64
 """Most participants a Q-hat figure is drawn for (the first, by label); the report says when cut."""
@@ -33,25 +32,19 @@ CONDITION_COLOURS = {"none": "tab:gray", "passive": "tab:red", "personalised": "
 OTHER_COLOURS = ("tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 
 
-def condition_order(conditions) -> list[str]:
-    """The conditions in the protocol's order (none, passive, personalised, paper-smpc), then others by name."""
-    present = {str(c) for c in conditions if not pd.isna(c)}
-    return [c for c in CONDITIONS if c in present] + sorted(present - set(CONDITIONS))
-
-
 def condition_colours(conditions: list[str]) -> dict[str, str]:
     others = iter(OTHER_COLOURS * (1 + len(conditions) // len(OTHER_COLOURS)))
     return {c: CONDITION_COLOURS.get(c) or next(others) for c in conditions}
 
 
-def analyzable_runs(runs: pd.DataFrame) -> pd.DataFrame:
-    """Complete, not recovered, experimental runs with a finite mpg: the runs the figures plot."""
+def _plotted(analysis: StudyAnalysis) -> pd.DataFrame:
+    """The runs the figures plot, ``analysis.analyzable`` (complete, not recovered, experimental, with
+    an mpg; docs/design.md §12.2), with ``mpg`` and ``position`` as numbers."""
+    runs = analysis.analyzable
     if runs.empty:
         return runs
-    mpg = pd.to_numeric(runs["mpg"], errors="coerce")
-    keep = ((runs["status"] == "complete") & runs["condition"].notna() & ~runs["recovered"].fillna(False).astype(bool)
-            & ~runs["practice"].fillna(False).astype(bool) & np.isfinite(mpg.to_numpy(dtype=float)))
-    return runs[keep].assign(mpg=mpg[keep])
+    return runs.assign(mpg=pd.to_numeric(runs["mpg"], errors="coerce"),
+                       position=pd.to_numeric(runs["position"], errors="coerce"))
 
 
 def _empty(ax, text: str) -> None:
@@ -69,13 +62,13 @@ def _condition_axis(ax, conditions: list[str]) -> None:
 
 def plot_mpg_by_participant(analysis: StudyAnalysis, path: Path) -> Path:
     """Each participant's mpg by condition; a line joins their per-condition means."""
-    runs = analyzable_runs(analysis.study.runs)
+    runs = _plotted(analysis)
     fig, ax = plt.subplots(figsize=(7.5, 4.8))
     if runs.empty:
-        _empty(ax, "no complete experimental run with an mpg")
+        _empty(ax, "no analyzable run (complete, not recovered, experimental, with an mpg)")
         ax.set_title("mpg by participant")
         return saved(fig, path)
-    conditions = condition_order(runs["condition"])
+    conditions = ordered_conditions(runs["condition"].dropna().astype(str))
     x_of = {c: i for i, c in enumerate(conditions)}
     participants = sorted(runs["participant"].astype(str).unique())
     named = len(participants) <= MAX_LEGEND_PARTICIPANTS
@@ -112,10 +105,10 @@ def plot_condition_means(analysis: StudyAnalysis, path: Path) -> Path:
     table = analysis.conditions
     fig, ax = plt.subplots(figsize=(6.5, 4.4))
     if table.empty:
-        _empty(ax, "no condition has a complete experimental run")
+        _empty(ax, "no condition has an analyzable run")
         ax.set_title("mean mpg by condition")
         return saved(fig, path)
-    conditions = condition_order(table["condition"])
+    conditions = ordered_conditions(table["condition"].dropna().astype(str))
     rows = table.set_index(table["condition"].astype(str)).loc[conditions].reset_index(drop=True)
     mean, below, above = _interval_error(rows)
     colours = condition_colours(conditions)
@@ -129,22 +122,22 @@ def plot_condition_means(analysis: StudyAnalysis, path: Path) -> Path:
     ax.set_xlim(-0.6, len(conditions) - 0.4)
     ax.grid(axis="y", alpha=0.3)
     ax.set_ylabel("mean mpg (95% t interval)")
-    ax.set_title("mean mpg by condition (complete experimental runs)")
+    ax.set_title("mean mpg by condition (participants' means of their analyzable runs)", fontsize=10)
     return saved(fig, path)
 
 
 def plot_mpg_by_position(analysis: StudyAnalysis, path: Path) -> Path:
     """mpg by block position: a jittered point per run, coloured by condition, and each position's mean."""
     positions = analysis.positions
-    runs = analyzable_runs(analysis.study.runs)
+    runs = _plotted(analysis)
     runs = runs[np.isfinite(pd.to_numeric(runs["position"], errors="coerce").to_numpy(dtype=float))] \
         if not runs.empty else runs
     fig, ax = plt.subplots(figsize=(7.5, 4.6))
     if runs.empty and positions.empty:
-        _empty(ax, "no complete experimental run with an mpg")
+        _empty(ax, "no analyzable run (complete, not recovered, experimental, with an mpg)")
         ax.set_title("mpg by block position")
         return saved(fig, path)
-    conditions = condition_order(runs["condition"]) if not runs.empty else []
+    conditions = ordered_conditions(runs["condition"].dropna().astype(str)) if not runs.empty else []
     colours = condition_colours(conditions)
     jitter = np.random.default_rng(0)
     for c in conditions:
