@@ -262,6 +262,22 @@ def test_aborted_and_recovered_runs_are_listed():
     assert any("leaves" in s and "P03 (missing block)" in s for s in flagged)
 
 
+def test_collisions_red_light_violations_and_late_solves_are_flagged_naming_their_runs(clean):
+    assert "No run read has a red-light violation, a collision or a late solve (48 runs)." in \
+        section(build_report(clean, [], META), "What weakens the result")
+    runs, models = make_runs()
+    runs.loc[(runs["participant"] == "P01") & (runs["run"] == 2), "collisions"] = 1
+    runs.loc[(runs["participant"] == "P08") & (runs["run"] == 1), ["collisions", "late_solves"]] = [2, 3]
+    analysis = analysis_of(runs, models)
+    condition = runs.set_index(["participant", "run"])["condition"]
+    [said] = [s for s in weaknesses(analysis) if "collision" in s]
+    assert said.startswith("The recordings hold 3 collisions in 2 runs: ")
+    assert f"P01 ses-1 run-2 ({condition['P01', 2]}, 1)" in said and "P08 ses-1 run-1 (passive, 2)" in said
+    assert "3 late solves in 1 run: P08 ses-1 run-1 (passive, 3)" in said and "red-light" not in said
+    assert {k: flags(all_checks(analysis))[k] for k in ("collisions", "late_solves", "red_violations")} == \
+        {"collisions": 3, "late_solves": 3, "red_violations": 0}
+
+
 def test_few_steps_model_notes_and_reading_warnings_are_flagged():
     runs, models = make_runs()
     runs.loc[(runs["participant"] == "P02") & (runs["run"] == 2), "steps"] = 42
@@ -369,9 +385,11 @@ def test_the_report_of_recordings_read_and_analyzed_quotes_its_tables(tmp_path):
     assert not re.search(r"\bnan\b", report, re.I)
     cells = set(re.findall(r"[+-]?\d+(?:\.\d+)?", tables_part(report)))
     assert [n for n in re.findall(r"[+-]?\d+\.\d+", section(report, "Conclusions")) if n not in cells] == []
-    unbalanced, *reading = weaknesses(analysis)  # 4 participants in 4 of the default protocol's 6 groups
+    unbalanced, safety, *reading = weaknesses(analysis)  # 4 participants in 4 of the default protocol's 6 groups
     assert unbalanced.startswith("The counterbalancing groups are unbalanced: group 1 holds 1 participant, ")
     assert "; 2 of the protocol's 6 groups hold nobody" in unbalanced
+    late = analysis.study.runs["late_solves"]
+    assert safety.startswith(f"The recordings hold {late.sum()} late solves in {(late > 0).sum()} runs: ")
     assert reading and all(w.startswith("Reading the recordings:") for w in reading)
 
 

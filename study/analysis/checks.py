@@ -35,7 +35,7 @@ class Check:
     ----------
     topic : str
         What was checked: ``groups``, ``group means``, ``runs``, ``exclusions``, ``order``,
-        ``fixed order``, ``few steps``, ``model`` or ``reading``.
+        ``fixed order``, ``few steps``, ``safety``, ``model`` or ``reading``.
     flagged : bool
         Whether it found a weakness.
     sentence : str
@@ -344,13 +344,33 @@ def step_check(analysis) -> Check:
         f"its mpg and Q-hat: {listed(names)}."), {"runs": len(few), "participants": participants})
 
 
+SAFETY_COUNTS = (("red_violations", "red-light violation"), ("collisions", "collision"), ("late_solves", "late solve"))
+"""The safety and timing counts of ``runs.tsv`` that a lab must see: each is 0 in a sound run."""
+
+
+def safety_check(analysis) -> Check:
+    """Red-light violations, collisions and late solves in any run read (the practice included)."""
+    runs = analysis.study.runs
+    totals = {column: int(pd.to_numeric(runs[column], errors="coerce").fillna(0).sum()) for column, _ in SAFETY_COUNTS}
+    if not any(totals.values()):
+        return Check("safety", False, f"No run read has a red-light violation, a collision or a late solve "
+                                      f"({plural(len(runs), 'run')}).", totals)
+    parts = []
+    for column, word in SAFETY_COUNTS:
+        hit = runs[pd.to_numeric(runs[column], errors="coerce").fillna(0) > 0]
+        if len(hit):
+            names = [run_name(r) + f" ({text(r['condition'])}, {count(r[column])})" for _, r in hit.iterrows()]
+            parts.append(f"{plural(totals[column], word)} in {plural(len(hit), 'run')}: {listed(names)}")
+    return Check("safety", True, sentence("The recordings hold " + "; ".join(parts)), totals)
+
+
 def all_checks(analysis) -> list[Check]:
     """Every check of what could weaken the result of ``analysis`` (a :class:`StudyAnalysis`), in the report's order."""
     found = group_checks(analysis) + run_checks(analysis) + exclusion_checks(analysis)
     order, fixed = order_check(analysis), fixed_order_checks(analysis)
     confounded = any(c.flagged and "condition_positions" in c.numbers for c in fixed)
     found += ([order] if order.numbers["estimate_mpg"] is not None and np.isfinite(order.numbers["estimate_mpg"])
-              or not confounded else []) + fixed + [step_check(analysis)]
+              or not confounded else []) + fixed + [step_check(analysis), safety_check(analysis)]
     found += ([Check("model", True, sentence(f"The mixed model warned: {note}"), {"note": note})
                for note in analysis.model_notes] or [Check("model", False, "The mixed-model fits gave no warning.")])
     found += ([Check("reading", True, sentence(f"Reading the recordings: {w}"), {"warning": w})
@@ -380,6 +400,7 @@ def flags(found: list[Check]) -> dict:
             "fitted_without_position": [c.numbers["contrast"] for c in of("fixed order")
                                         if c.flagged and "contrast" in c.numbers],
             "few_steps_runs": sum(c.numbers.get("runs", 0) for c in of("few steps")),
+            **{column: sum(c.numbers.get(column, 0) for c in of("safety")) for column, _ in SAFETY_COUNTS},
             "excluded_from_pairing": sum(c.numbers.get("rows", 0) for c in of("exclusions")),
             "model_notes": [c.numbers["note"] for c in of("model") if c.flagged],
             "reading_warnings": sum(c.flagged for c in of("reading"))}
