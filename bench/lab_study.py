@@ -28,7 +28,6 @@ every script run from bench/, whose folder Python puts first on the path.)
 
 import argparse
 import json
-import os
 import subprocess
 import sys
 import tempfile
@@ -42,6 +41,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import population as pop  # noqa: E402
+from session import json_file  # noqa: E402
 from study.errors import InputError  # noqa: E402
 from study.lab.commands import SCALED_PARTICIPANTS, error_scales  # noqa: E402
 from study.lab.protocol import load_protocol  # noqa: E402
@@ -118,14 +118,6 @@ def table_lines(contrasts: pd.DataFrame, conditions: pd.DataFrame) -> list[str]:
     return lines
 
 
-def _json_file(text: str) -> str:
-    """A file whose folder exists and is writable (checked before any session runs)."""
-    folder = Path(text).parent
-    if Path(text).is_dir() or not folder.is_dir() or not os.access(folder, os.W_OK):
-        raise argparse.ArgumentTypeError(f"cannot write {text!r} (expected a file in a writable folder)")
-    return text
-
-
 def _empty_folder(text: str) -> Path:
     """A folder that does not exist yet or is empty: the study's root."""
     path = Path(text)
@@ -148,7 +140,7 @@ def parser() -> argparse.ArgumentParser:
                    help="a planted effect: errors FACTOR times larger in that condition's blocks (repeatable)")
     p.add_argument("--out", type=_empty_folder,
                    help="the study's root, kept (default: a new temporary folder, kept and printed)")
-    p.add_argument("--json", type=_json_file, help="write the tables and timings to this file")
+    p.add_argument("--json", type=json_file, help="write the tables and timings to this file")
     return p
 
 

@@ -201,7 +201,7 @@ def _positive(kind, most: float, what: str):
     return parse
 
 
-def _json_file(text: str) -> str:
+def json_file(text: str) -> str:
     """A file whose folder exists and is writable (checked before any session runs)."""
     folder = Path(text).parent
     if Path(text).is_dir() or not folder.is_dir() or not os.access(folder, os.W_OK):
@@ -234,7 +234,7 @@ def parser() -> argparse.ArgumentParser:
                        help="every block's duration (s; default: the protocol's)")
         q.add_argument("--jobs", type=_positive(int, 64, "a whole number"), default=2,
                        help="sessions run at once (default 2)")
-        q.add_argument("--json", type=_json_file, help="write every number to this file")
+        q.add_argument("--json", type=json_file, help="write every number to this file")
     q = sub.choices["population"]
     q.add_argument("--kinds", type=_choices(pop.KINDS), default=pop.KINDS)
     q.add_argument("--keyboard-modes", type=_choices(pop.KEYBOARD_MODES), default=pop.KEYBOARD_MODES)
