@@ -3,7 +3,9 @@
 Each builder returns :class:`Case` objects: a class name, a description, the argv, the
 files the case needs in its working folder, and what its one-line message must name.
 The classes follow issue 11's list (sizes, nonsense values, output places, nested JSON,
-protocols, participant ids, names, TOML, tables, flags, reruns, flag syntax).
+protocols, participant ids, names, TOML, tables, flags, reruns, flag syntax), and issue
+12's ``analysis`` (recordings that ``driverloop analyze`` refuses, and ``driverloop
+session --error-scale`` values).
 """
 
 import json
@@ -959,5 +961,7 @@ def flag_syntax() -> list[Case]:
 
 
 def corpus() -> list[Case]:
+    from bad_input_analysis import analysis  # issue 12's class, in its own module (it imports this one)
+
     return (sizes() + nonsense() + output() + json_profiles() + protocols() + participants() + names() + tomls()
-            + tables() + flags() + reruns() + flag_syntax())
+            + tables() + flags() + reruns() + flag_syntax() + analysis())

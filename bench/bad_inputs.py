@@ -122,6 +122,8 @@ def snapshot(root: Path) -> dict[str, tuple]:
                 entries[relative] = ("link", os.readlink(path))
             elif path.is_dir():
                 entries[relative] = ("dir",)
+            elif not path.is_file():  # a pipe or a device: reading it would never end
+                entries[relative] = ("special",)
             else:
                 stat = path.stat()
                 small = stat.st_size < 64 * 2 ** 20

@@ -8,6 +8,8 @@ line naming the file and the dotted key. Numbers are never coerced from strings.
 
 import dataclasses
 import math
+import os
+import stat
 import tomllib
 import types
 import typing
@@ -17,6 +19,9 @@ from typing import Any
 from sim.validation import InvalidField
 from study.errors import InputError
 
+MAX_TOML_BYTES = 4 * 2**20
+"""The largest configuration file read (scenarios, protocols and grids are a few kilobytes)."""
+
 
 def read_toml(path: Path) -> dict:
     """The parsed TOML file, or an :class:`InputError` naming the file and the problem.
@@ -25,6 +30,16 @@ def read_toml(path: Path) -> dict:
     readers (Python's ``tomllib`` among them) do not accept one, so such a file would work
     here and fail elsewhere.
     """
+    try:
+        status = os.stat(path)
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the file ({exc.strerror or type(exc).__name__})") from None
+    if not (stat.S_ISREG(status.st_mode) or stat.S_ISDIR(status.st_mode)):
+        raise InputError(f"{path}: not a regular file (a device or a pipe), expected a TOML file")
+    if status.st_size > MAX_TOML_BYTES:
+        raise InputError(f"{path}: more than {MAX_TOML_BYTES:,} bytes, expected a configuration file")
     try:
         with open(path, "rb") as handle:
             if handle.read(3) == b"\xef\xbb\xbf":

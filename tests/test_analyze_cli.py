@@ -4,6 +4,7 @@ import contextlib
 import io
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from drivermodel.fitting import MAX_BINS
 from study.analysis.results import CONTRAST_COLUMNS
 from study.analysis.runs import RUN_COLUMNS
 from study.cli import main
@@ -247,8 +249,30 @@ def q_not_square(root: Path) -> str:
     return f"{sidecar}: field profile_after.Q is [[0.5, 0.5], [1.0]], expected a square matrix of finite numbers"
 
 
+def q_with_more_bins_than_a_profile(root: Path) -> str:
+    n = MAX_BINS + 1
+    sidecar = patch_sidecar(write_run(root, "P01", 1, "practice", "passive"),
+                            profile_after={"Q": [[1.0 / n] * n for _ in range(n)], "bins_mps2": list(range(n))})
+    return f"{sidecar}: field profile_after.bins_mps2 is"
+
+
+def sidecar_a_device(root: Path) -> str:
+    sidecar = write_run(root, "P01", 1, "practice", "passive")
+    sidecar.unlink()
+    sidecar.symlink_to("/dev/zero")  # read whole, it would never end
+    return f"{sidecar}: not a readable sidecar (not a regular file)"
+
+
+def sidecar_a_pipe(root: Path) -> str:
+    sidecar = write_run(root, "P01", 1, "practice", "passive")
+    sidecar.unlink()
+    os.mkfifo(sidecar)  # opened, it would wait for a writer for ever
+    return f"{sidecar}: not a readable sidecar (not a regular file)"
+
+
 BAD_INPUTS = [no_runs, not_a_folder, table_without_sidecar, sidecar_without_table, ragged_row, too_many_fields,
-              non_numeric, wrong_header, not_utf8, table_is_a_folder, sidecar_not_json, mpg_a_string, q_not_square]
+              non_numeric, wrong_header, not_utf8, table_is_a_folder, sidecar_not_json, mpg_a_string, q_not_square,
+              q_with_more_bins_than_a_profile, sidecar_a_device, sidecar_a_pipe]
 
 
 @pytest.mark.parametrize("case", BAD_INPUTS, ids=[c.__name__ for c in BAD_INPUTS])

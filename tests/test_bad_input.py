@@ -336,3 +336,11 @@ def test_the_readme_usage_of_simulate_lists_every_driver_and_controller():
     usage = section[section.index("```"):section.index("```", section.index("```") + 3)]
     for name in DRIVER_KINDS + CONTROLLER_NAMES:
         assert name in usage, name
+
+
+def test_a_configuration_file_that_is_a_device_or_a_pipe_is_refused_before_it_is_read(tmp_path, capsys):
+    pipe = tmp_path / "protocol.toml"
+    os.mkfifo(pipe)  # opened, it would wait for a writer for ever; /dev/zero would fill the memory
+    for path in ("/dev/zero", str(pipe)):
+        refused(capsys, tmp_path, ["session", "--participant", "P01", "--headless", "--synthetic", "perfect",
+                                   "--protocol", path, "--out", str(tmp_path / "out")], path, "not a regular file")

@@ -84,9 +84,9 @@ def run(args) -> int:
     tables = {"runs.tsv": first(study.runs, RUN_COLUMNS), "conditions.tsv": analysis.conditions,
               "contrasts.tsv": first(analysis.contrasts, CONTRAST_COLUMNS), "pairs.tsv": analysis.pairs,
               "exclusions.tsv": analysis.exclusions}
+    figures = draw_figures(analysis, out / FIGURES)  # first: the tables and the report then mark a whole result
     for name, frame in tables.items():
         write_text_atomically(out / name, tsv_text(frame))
-    figures = draw_figures(analysis, out / FIGURES)
     if args.overwrite:
         _remove_stale_figures(out / FIGURES, figures)
     meta = {"root": str(root), "out": str(out), "software_version": software_version(),

@@ -22,6 +22,8 @@ from study.analysis.results import StudyAnalysis, ordered_conditions
 from study.analysis.runs import q_max_row_change
 from study.figures import plt, saved
 
+MAX_PANEL_IN = 12.0
+"""The largest side of a Q-hat panel (inches): a 50-bin Q would otherwise ask for a 36-inch one."""
 MAX_PARTICIPANT_FIGURES = 64
 """Most participants a Q-hat figure is drawn for (the first, by label); the report says when cut."""
 MAX_LEGEND_PARTICIPANTS = 12
@@ -241,7 +243,7 @@ def _draw_q(ax, q: np.ndarray | None, bins_mps2: tuple[float, ...], title: str):
 def plot_q_hat(choice: QHatChoice, path: Path) -> Path:
     """A participant's Q-hat before and after, side by side, with the largest row change between them."""
     size = max(len(choice.bins_before_mps2), len(choice.bins_after_mps2), 3)
-    side = 0.7 * size + 1.6
+    side = min(0.7 * size + 1.6, MAX_PANEL_IN)
     fig, axes = plt.subplots(1, 2, figsize=(2 * side + 2.0, side), layout="constrained")
     run = lambda r: f"ses-{r[0]} run-{r[1]}" if r else "none"  # noqa: E731
     image = _draw_q(axes[0], choice.before, choice.bins_before_mps2,

@@ -48,6 +48,7 @@ import numpy as np
 import pandas as pd
 
 from sim.fuel import miles_per_gallon
+from drivermodel.fitting import MAX_BINS
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.lab.dataset import PARTICIPANTS_FILE, missing_dataset_files
@@ -381,12 +382,14 @@ def _profile(path: Path, sidecar: dict, name: str) -> tuple[np.ndarray | None, t
     if not isinstance(profile, dict):
         raise InputError(f"{path}: field {name} is {_shown(profile)}, expected an object with Q and bins_mps2")
     bins = profile.get("bins_mps2", [])
-    if not (isinstance(bins, list) and all(_is_number(b) for b in bins)):
-        raise InputError(f"{path}: field {name}.bins_mps2 is {_shown(bins)}, expected a list of finite numbers")
+    if not (isinstance(bins, list) and len(bins) <= MAX_BINS and all(_is_number(b) for b in bins)):
+        raise InputError(f"{path}: field {name}.bins_mps2 is {_shown(bins)}, expected a list of at most {MAX_BINS} finite numbers")
     q = profile.get("Q")
     if q is None:
         return None, tuple(float(b) for b in bins)
     n = len(q) if isinstance(q, list) else 0
+    if n > MAX_BINS:
+        raise InputError(f"{path}: field {name}.Q has {n} bins, more than the {MAX_BINS} a profile may have")
     if not (n and all(isinstance(r, list) and len(r) == n and all(_is_number(x) for x in r) for r in q)):
         raise InputError(f"{path}: field {name}.Q is {_shown(q)}, expected a square matrix of finite numbers")
     if bins and len(bins) != n:
@@ -577,6 +580,8 @@ def _read_protocol(root: Path, source: str) -> tuple[Protocol | None, str | None
     given = Path(source)
     candidates = [given] if given.is_absolute() else [given, root / given]
     found = next((p for p in candidates if _exists(p)), None)
+    if found is not None and not found.is_file():
+        return None, f"{found}: the runs' protocol is not a regular file; {unchecked}"
     if found is None:
         tried = ("" if given.is_absolute() else
                  f" (a path relative to where driverloop session ran: tried from where analyze runs, {_here()}, "

@@ -324,7 +324,10 @@ def recover(path: Path) -> Recovery:
 
 
 def _read_sidecar(path: Path) -> dict:
-    """A run's sidecar; :class:`InputError` naming it if it is missing or not a JSON object."""
+    """A run's sidecar; :class:`InputError` naming it if it is missing, not a regular file
+    (a device or a pipe, which would never end) or not a JSON object."""
+    if (path.exists() or path.is_symlink()) and not path.is_dir() and not path.is_file():
+        raise InputError(f"{path}: not a readable sidecar (not a regular file); nothing was changed")
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
