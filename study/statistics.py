@@ -38,6 +38,9 @@ class Estimate:
         The number of paired seeds it is computed from.
     undefined : str
         Why the value or its interval is undefined; empty when both are defined.
+    p_value : float
+        The two-sided p value of the test behind the interval, when there is one
+        (:func:`paired_difference`'s paired t); NaN otherwise.
     """
 
     value: float
@@ -45,6 +48,7 @@ class Estimate:
     high: float
     n: int
     undefined: str = ""
+    p_value: float = np.nan
 
     @property
     def has_value(self) -> bool:
@@ -102,7 +106,8 @@ def paired_difference(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Esti
     -------
     Estimate
         Undefined without seeds or with a non-finite value; without an interval for one
-        seed. Differences equal on every seed give a zero-width interval.
+        seed. Differences equal on every seed give a zero-width interval. ``p_value`` is
+        the paired t test's (NaN when there is no interval).
     """
     (a, b), reason = _paired_arrays(a, b)
     n = a.size
@@ -113,8 +118,10 @@ def paired_difference(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Esti
         return _undefined(n, "one seed", mean)
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # zero variance: t is infinite, the interval has width 0
-        ci = stats.ttest_rel(a, b).confidence_interval(confidence_level=level)
-    return Estimate(mean, float(ci.low), float(ci.high), n)
+        test = stats.ttest_rel(a, b)
+        ci = test.confidence_interval(confidence_level=level)
+        p_value = float(test.pvalue)  # 0/0 (equal pairs) warns and gives NaN: inside the filter
+    return Estimate(mean, float(ci.low), float(ci.high), n, p_value=p_value)
 
 
 MIN_BOOTSTRAP_PAIRS = 3

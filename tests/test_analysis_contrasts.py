@@ -1,6 +1,8 @@
 """The contrasts of a lab study: who is paired with whom, who is left out and why, and the
 three estimates of each contrast against scipy and statsmodels by hand (docs/design.md §12.2)."""
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
+from study.analysis.models import fit_mixed, full_rank
 from study.analysis.results import (CONTRAST_COLUMNS, CONTRAST_METHODS, DIFFERENCE_COLUMNS, EXCLUSION_COLUMNS,
                                     MIN_BOOTSTRAP_PARTICIPANTS, MIN_RUN_STEPS, PAIR_COLUMNS, analyze_study, pair_runs,
                                     parse_contrast)
@@ -297,6 +300,24 @@ def test_a_fixed_order_fits_the_contrast_without_position_and_leaves_the_order_e
     assert mixed.estimate_mpg == pytest.approx(np.mean([a - b for a, b in HAND.values()]))
     order = analysis.order.iloc[0]
     assert np.isnan(order.estimate_mpg) and "cannot be told from condition" in order.note
+
+
+def test_a_collinear_design_is_flagged_rank_deficient_and_a_full_rank_one_is_not():
+    rows = pd.DataFrame([run(p, c, m, position=k) for p, (a, b) in HAND.items()
+                         for k, c, m in ((1, "passive", b), (2, "personalised", a))])
+    formula = "mpg ~ C(condition, Treatment(reference='passive'))"
+    coefficient = "C(condition, Treatment(reference='passive'))[T.personalised]"
+    collinear = fit_mixed(rows, formula + " + position", coefficient)
+    assert collinear.rank_deficient and not collinear.has_value and not full_rank(rows, formula + " + position")
+    assert collinear.note == "the fixed effects are collinear (rank-deficient design)"
+    fitted = fit_mixed(rows, formula, coefficient)
+    assert not fitted.rank_deficient and fitted.has_value and full_rank(rows, formula)
+
+
+def test_importing_the_analyze_command_does_not_load_statsmodels():
+    code = "import sys, study.analysis.command; print(any(m.startswith('statsmodels') for m in sys.modules))"
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert loaded.stdout.strip() == "False"
 
 
 def test_model_warnings_are_one_line_each_and_name_the_contrast():

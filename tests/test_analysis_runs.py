@@ -448,3 +448,54 @@ def test_a_step_log_larger_than_the_bound_is_refused(tmp_path, monkeypatch):
     with pytest.raises(InputError, match="more than 1,000 bytes") as error:
         read_study(tmp_path)
     assert str(error.value).startswith(str(sidecar).replace("_beh.json", "_beh.tsv"))
+
+
+@pytest.mark.parametrize("text, why", [
+    ("participant_id\tgroup\nsub-P01\t2\textra\n", "not a participants table (line 2 has 3 cells, its header 2)"),
+    ("subject\tgroup\nsub-P01\t2\n", "not a participants table (its first column is 'subject', expected "
+                                     "participant_id)"),
+    ("participant_id\tgroup\nsub-P01\tsecond\n", "not a participants table (line 2: group 'second' is not an "
+                                                "integer or n/a)"),
+    (None, "not a readable participants table (not a regular file)"),
+])
+def test_a_participants_table_that_does_not_read_is_one_warning_and_the_runs_are_still_read(tmp_path, text, why):
+    write_run(tmp_path, "P01", 1, "practice", "passive", group=2)
+    write_dataset_files(tmp_path, {"P01": 2})
+    path = tmp_path / "participants.tsv"
+    path.unlink()
+    if text is None:
+        os.mkfifo(path)  # opened, it would wait for a writer for ever
+    else:
+        path.write_text(text)
+    study = read_study(tmp_path)
+    assert [w for w in study.warnings if "groups" in w] == [f"{path}: {why}; its groups were not checked"]
+    assert len(study.runs) == 1
+
+
+def test_a_participants_tsv_group_of_n_a_is_not_a_disagreement(tmp_path):
+    write_run(tmp_path, "P01", 1, "practice", "passive", group=2)
+    write_dataset_files(tmp_path, {"P01": 2})
+    (tmp_path / "participants.tsv").write_text("participant_id\tgroup\nsub-P01\tn/a\n")
+    assert read_study(tmp_path).warnings == ()
+
+
+def test_the_default_protocol_is_read_for_its_structure_without_loading_its_scenarios(tmp_path, monkeypatch):
+    import study.lab.protocol as protocol
+
+    def never(*args):
+        raise AssertionError("the default protocol's blocks were checked")
+    monkeypatch.setattr(protocol, "check_protocol", never)
+    monkeypatch.setattr(protocol, "load_scenario", never)
+    write_session(tmp_path, "P01", dict(passive=30.0, personalised=33.0, **{"paper-smpc": 31.0}))
+    study = read_study(tmp_path)
+    assert study.protocol_groups == 6 and protocol_warnings(study) == []
+
+
+def test_a_sidecar_larger_than_the_bound_is_refused_reading_no_more_than_the_bound(tmp_path, monkeypatch):
+    import study.analysis.runs as runs
+    sidecar = write_run(tmp_path, "P01", 1, "practice", "passive")
+    monkeypatch.setattr(runs, "MAX_SIDECAR_BYTES", 100)
+    with pytest.raises(InputError) as error:
+        read_study(tmp_path)
+    assert str(error.value) == (f"{sidecar}: not a readable sidecar (more than 100 bytes, the largest sidecar "
+                                "read); nothing was changed")

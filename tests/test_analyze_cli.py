@@ -112,6 +112,20 @@ def test_json_is_one_strict_document_whose_contrasts_are_contrasts_tsv(analysis)
                 assert row[column] == pytest.approx(want, rel=1e-5)
 
 
+def test_one_analyze_runs_the_checks_once_for_the_report_and_the_json(tmp_path, monkeypatch):
+    import study.analysis.checks as checks
+    import study.analysis.command as command
+    import study.analysis.report as report
+    calls, all_checks = [], checks.all_checks
+    counted = lambda analysis: calls.append(analysis) or all_checks(analysis)  # noqa: E731
+    for module in (checks, command, report):  # wherever the report or the JSON would run them again
+        monkeypatch.setattr(module, "all_checks", counted)
+    root = write_study(tmp_path / "lab-data")
+    status, stdout, _ = analyzed(["analyze", str(root), "--out", str(tmp_path / "analysis"), "--json"])
+    assert status == 0 and json.loads(stdout)["flags"]["empty_groups"] == 2
+    assert len(calls) == 1
+
+
 def test_json_flags_and_weaknesses_are_the_reports_own_checks(analysis):
     _, out, _, stdout, _ = analysis
     document = json.loads(stdout)

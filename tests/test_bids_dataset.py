@@ -349,3 +349,15 @@ def test_the_validator_accepts_every_file_a_session_writes_that_bidsignore_does_
     for pattern in BIDS_IGNORED:  # and each pattern is needed: it lists files BIDS does not accept
         matched = [p for p in written if fnmatch.fnmatch(p.name, pattern)]
         assert matched and not any(validator.is_bids(f"/{p.relative_to(root)}") for p in matched), pattern
+
+
+@pytest.mark.parametrize("name", ["participants.tsv", "dataset_description.json", "participants.json",
+                                  "task-ecodrive_events.json", ".bidsignore"])
+def test_a_dataset_file_that_is_a_pipe_is_refused_before_it_is_opened_with_nothing_recorded(tmp_path, name):
+    path = tmp_path / name
+    os.mkfifo(path)  # opened, it would wait for a writer for ever, with the root's lock held
+    with pytest.raises(InputError) as refused:
+        record_participant(tmp_path, "P02", 2, "0.1.0")
+    assert str(refused.value).startswith(f"{path}: not a readable ") and "(not a regular file)" in str(refused.value)
+    assert str(refused.value).endswith("; nothing was recorded") and "\n" not in str(refused.value)
+    assert snapshot(tmp_path) == {}

@@ -12,7 +12,7 @@ import pytest
 
 from study.cli import main
 from study.lab.dataset import record_participant
-from study.lab.recorder import RunRecorder, recover, run_folder, session_folder
+from study.lab.recorder import RunRecorder, probe_run, recover, run_folder, session_folder
 
 
 def test_recover_skips_a_run_whose_recorder_in_this_process_is_still_open(tmp_path):
@@ -150,3 +150,53 @@ def test_recover_refuses_an_empty_path_rather_than_recovering_the_working_direct
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "recover" in err and "path" in err
     assert json.loads(sidecar.read_text())["status"] == "running"
+
+
+@pytest.mark.parametrize("exclusive", [True, False])
+def test_a_probe_tells_a_live_run_from_an_interrupted_and_a_closed_one(tmp_path, exclusive):
+    folder = run_folder(tmp_path, "P5", 1)
+    live = RunRecorder(folder, "P5", 1, 1, {"block": "b"})
+    interrupted = RunRecorder(folder, "P5", 1, 2, {"block": "b"})
+    for handle, _ in interrupted._files.values():
+        handle.close()  # as the operating system does when its process dies: the lock is free
+    closed = RunRecorder(folder, "P5", 1, 3, {"block": "b"})
+    closed.close()
+    try:
+        states = {}
+        for recorder in (live, interrupted, closed):
+            with probe_run(recorder.sidecar_path, exclusive) as (state, sidecar):
+                states[recorder.sidecar["run"]] = (state, sidecar["status"])
+        assert states == {1: ("live", "running"), 2: ("interrupted", "running"), 3: ("closed", "complete")}
+    finally:
+        live.close()
+
+
+def test_a_probe_holds_the_runs_lock_until_its_block_ends(tmp_path):
+    folder = run_folder(tmp_path, "P5", 1)
+    recorder = RunRecorder(folder, "P5", 1, 1, {"block": "b"})
+    for handle, _ in recorder._files.values():
+        handle.close()
+    with probe_run(recorder.sidecar_path, exclusive=True) as (state, _):
+        assert state == "interrupted"
+        with probe_run(recorder.sidecar_path, exclusive=False) as (again, _):
+            assert again == "live"  # seen from another open file, the lock is taken
+    with probe_run(recorder.sidecar_path, exclusive=False) as (state, _):
+        assert state == "interrupted"
+
+
+@pytest.mark.parametrize("kind", ["a pipe", "a device"])
+def test_recover_refuses_a_sidecar_that_is_not_a_regular_file_before_opening_it(tmp_path, capsys, kind):
+    folder = run_folder(tmp_path, "P6", 1)
+    recorder = RunRecorder(folder, "P6", 1, 1, {"block": "b"})
+    recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
+    for handle, _ in recorder._files.values():
+        handle.close()
+    odd = folder / "sub-P6_ses-1_task-ecodrive_run-2_beh.json"
+    if kind == "a pipe":
+        os.mkfifo(odd)  # opened, it would wait for a writer for ever
+    else:
+        odd.symlink_to("/dev/zero")  # read whole, it would never end
+    assert main(["recover", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.strip().endswith(
+        f"{odd}: not a readable sidecar (not a regular file); nothing was changed")
+    assert json.loads(recorder.sidecar_path.read_text())["status"] == "running"

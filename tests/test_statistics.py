@@ -22,6 +22,12 @@ def test_the_paired_interval_is_scipys_ttest_rel_interval():
     assert (d.low, d.high) == pytest.approx((ci.low, ci.high), rel=1e-12)
 
 
+def test_the_paired_p_value_is_scipys_ttest_rel_p_value_and_nan_without_an_interval():
+    assert paired_difference(SMPC, BASE).p_value == stats.ttest_rel(SMPC, BASE).pvalue
+    assert paired_difference([2.0, 3.0, 4.0], [1.0, 2.0, 3.0]).p_value == 0.0  # t is infinite
+    assert np.isnan(paired_difference([3.0], [1.0]).p_value) and np.isnan(paired_difference([], []).p_value)
+
+
 def test_the_paired_interval_of_a_tiny_case_matches_a_hand_calculation():
     # differences 1, 2, 3: mean 2, sd 1, t_{0.975, 2} = 4.3026527 (a table)
     d = paired_difference([1.0, 2.0, 3.0], [0.0, 0.0, 0.0])

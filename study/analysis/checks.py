@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from study.analysis.results import MIN_RUN_STEPS, ordered_conditions
+from study.analysis.results import MIN_RUN_STEPS, _flag, ordered_conditions
 from study.statistics import Estimate
 
 SIGNIFICANCE = 0.05
@@ -126,11 +126,6 @@ def _integer(x) -> int | None:
     return None if x is None or pd.isna(x) else int(x)
 
 
-def _flags(values: pd.Series) -> pd.Series:
-    return values.map(lambda v: (v.strip().lower() in ("true", "1", "yes")) if isinstance(v, str)
-                      else bool(not pd.isna(v) and v)).astype(bool)
-
-
 # -- the checks --------------------------------------------------------------------------
 def group_checks(analysis) -> list[Check]:
     """Whether the groups hold as many participants each, every group of the protocol
@@ -193,11 +188,12 @@ def run_checks(analysis) -> list[Check]:
     runs = analysis.study.runs
     if runs.empty:
         return [Check("runs", True, "No run was read.", {"runs": 0})]
-    recovered, status = _flags(runs["recovered"]), runs["status"].fillna("unknown").astype(str)
+    recovered, status = _flag(runs["recovered"]), runs["status"].fillna("unknown").astype(str)
     aborted, others = runs[status == "aborted"], runs[~status.isin(["complete", "aborted"])]
     late = runs[(status == "complete") & recovered]
     numbers = {"runs": len(runs), "aborted": len(aborted),
-               "aborted_recovered": int(recovered[status == "aborted"].sum()), "recovered": int(recovered.sum()), "running": int((status == "running").sum()),
+               "aborted_recovered": int(recovered[status == "aborted"].sum()), "recovered": int(recovered.sum()),
+               "running": int((status == "running").sum()),
                "not_closed": len(others), "complete_recovered": len(late)}
     found = []
     if len(aborted):
@@ -379,9 +375,10 @@ def all_checks(analysis) -> list[Check]:
     return found
 
 
-def weaknesses(analysis) -> list[str]:
-    """The sentences of what weakens the result (empty when no check flags anything)."""
-    return [c.sentence for c in all_checks(analysis) if c.flagged]
+def weaknesses(analysis, found: list[Check] | None = None) -> list[str]:
+    """The sentences of what weakens the result (empty when no check flags anything), from
+    ``found`` (the checks of :func:`all_checks`, run on ``analysis`` if None)."""
+    return [c.sentence for c in (all_checks(analysis) if found is None else found) if c.flagged]
 
 
 def flags(found: list[Check]) -> dict:

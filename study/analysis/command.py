@@ -18,10 +18,10 @@ import pandas as pd
 from sim import software_version
 from sim.files import write_text_atomically
 from study.analysis.figures import draw_figures
-from study.analysis.checks import all_checks, flags
+from study.analysis.checks import Check, all_checks, flags, signed, weaknesses
 from study.analysis.report import build_report
-from study.analysis.results import CONTRAST_COLUMNS, DEFAULT_CONTRASTS, analyze_study, parse_contrast
-from study.analysis.runs import RUN_COLUMNS, read_study
+from study.analysis.results import DEFAULT_CONTRASTS, analyze_study, parse_contrast
+from study.analysis.runs import read_study
 from study.errors import InputError
 from study.outputs import output_folder, path_argument
 from study.subcommand import add_subcommand
@@ -81,9 +81,9 @@ def run(args) -> int:
             contrasts.append(pair)
     analysis = analyze_study(study, tuple(contrasts))
     out = output_folder(args.out, "--out", results=RESULTS, overwrite=args.overwrite)
-    tables = {"runs.tsv": first(study.runs, RUN_COLUMNS), "conditions.tsv": analysis.conditions,
-              "contrasts.tsv": first(analysis.contrasts, CONTRAST_COLUMNS), "pairs.tsv": analysis.pairs,
-              "exclusions.tsv": analysis.exclusions}
+    # runs and contrasts already begin with the contract's columns (RUN_COLUMNS, CONTRAST_COLUMNS)
+    tables = {"runs.tsv": study.runs, "conditions.tsv": analysis.conditions, "contrasts.tsv": analysis.contrasts,
+              "pairs.tsv": analysis.pairs, "exclusions.tsv": analysis.exclusions}
     figures = draw_figures(analysis, out / FIGURES)  # first: the tables and the report then mark a whole result
     for name, frame in tables.items():
         write_text_atomically(out / name, tsv_text(frame))
@@ -91,12 +91,13 @@ def run(args) -> int:
         _remove_stale_figures(out / FIGURES, figures)
     meta = {"root": str(root), "out": str(out), "software_version": software_version(),
             "command": command_line(args)}
-    write_text_atomically(out / "report.md", build_report(analysis, figures, meta))
+    found = all_checks(analysis)
+    write_text_atomically(out / "report.md", build_report(analysis, figures, meta, found))
     for line in study.warnings:
         print(f"driverloop: warning: {line}", file=sys.stderr)
     written = [out / name for name in RESULTS]
     if args.json:
-        print(json.dumps(json_document(analysis, out, written, figures), allow_nan=False, indent=2))
+        print(json.dumps(json_document(analysis, out, written, figures, found), allow_nan=False, indent=2))
     else:
         print("\n".join(summary_lines(analysis, written, figures)))
     return 0
@@ -123,11 +124,6 @@ def command_line(args) -> str:
     return shlex.join(words)
 
 
-def first(frame: pd.DataFrame, columns: tuple[str, ...]) -> pd.DataFrame:
-    """``frame`` with ``columns`` (the contract's) first, in their order, and its others after."""
-    return frame[[*columns, *(c for c in frame.columns if c not in columns)]]
-
-
 def tsv_text(frame: pd.DataFrame) -> str:
     """A table as TSV: NaN as ``n/a``, floats to 6 significant digits."""
     return frame.to_csv(sep="\t", index=False, na_rep="n/a", float_format="%.6g", lineterminator="\n")
@@ -142,7 +138,7 @@ def _remove_stale_figures(folder: Path, written: list[Path]) -> None:
 
 
 # -- what is printed -------------------------------------------------------------------
-def plain(value):
+def json_value(value):
     """A value as strict JSON holds it: NaN and NA as null, numpy scalars as Python's."""
     if value is None or value is pd.NA or value is pd.NaT:
         return None
@@ -151,17 +147,17 @@ def plain(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, (list, tuple)):
-        return [plain(v) for v in value]
+        return [json_value(v) for v in value]
     if isinstance(value, dict):
-        return {str(k): plain(v) for k, v in value.items()}
+        return {str(k): json_value(v) for k, v in value.items()}
     if isinstance(value, Path):
         return str(value)
     return value
 
 
 def records(frame: pd.DataFrame) -> list[dict]:
-    """A table's rows as JSON objects (:func:`plain` values)."""
-    return [{str(k): plain(v) for k, v in row.items()} for row in frame.astype(object).to_dict("records")]
+    """A table's rows as JSON objects (:func:`json_value` values)."""
+    return [{str(k): json_value(v) for k, v in row.items()} for row in frame.astype(object).to_dict("records")]
 
 
 def counts(analysis) -> dict:
@@ -174,22 +170,20 @@ def counts(analysis) -> dict:
             "pairs": len(analysis.pairs), "exclusions": len(analysis.exclusions)}
 
 
-def json_document(analysis, out: Path, written: list[Path], figures: list[Path]) -> dict:
+def json_document(analysis, out: Path, written: list[Path], figures: list[Path],
+                  found: list[Check] | None = None) -> dict:
     """What ``--json`` prints: the folder and files written, counts, the conditions, contrasts
     (contract columns first) and exclusions, the reading's warnings, and what weakens the
     result from the report's own checks (:mod:`study.analysis.checks`): their numbers as
-    ``flags`` (:func:`study.analysis.checks.flags`) and the flagged sentences as ``weaknesses``."""
-    found = all_checks(analysis)
+    ``flags`` (:func:`study.analysis.checks.flags`) and the flagged sentences as ``weaknesses``
+    (:func:`study.analysis.checks.weaknesses`); ``found`` is :func:`~study.analysis.checks.all_checks`
+    of ``analysis``, run if None."""
+    found = all_checks(analysis) if found is None else found
     return {"out": str(out), "files": [str(p) for p in written], "figures": [str(p) for p in figures],
             "counts": counts(analysis), "conditions": records(analysis.conditions),
-            "contrasts": records(first(analysis.contrasts, CONTRAST_COLUMNS)),
+            "contrasts": records(analysis.contrasts),
             "exclusions": records(analysis.exclusions), "warnings": list(analysis.study.warnings),
-            "flags": plain(flags(found)), "weaknesses": [c.sentence for c in found if c.flagged]}
-
-
-def _number(x, signed: bool = True) -> str:
-    x = plain(x)
-    return "n/a" if x is None else (f"{x:+.2f}" if signed else f"{x:.2f}")
+            "flags": json_value(flags(found)), "weaknesses": weaknesses(analysis, found)}
 
 
 def summary_lines(analysis, written: list[Path], figures: list[Path]) -> list[str]:
@@ -200,9 +194,9 @@ def summary_lines(analysis, written: list[Path], figures: list[Path]) -> list[st
              f"aborted, {c['running']} running; {c['recovered']} recovered) under {analysis.study.root}", "",
              f"{'contrast':<28} {'method':<14} {'estimate_mpg':>12} {'95% interval':>20} {'n':>4}"]
     for row in analysis.contrasts.to_dict("records"):
-        interval = f"[{_number(row['ci_low'])}, {_number(row['ci_high'])}]"
-        n = plain(row["n_participants"])
-        lines.append(f"{row['contrast']:<28} {row['method']:<14} {_number(row['estimate_mpg']):>12} {interval:>20} "
+        interval = f"[{signed(row['ci_low'])}, {signed(row['ci_high'])}]"
+        n = json_value(row["n_participants"])
+        lines.append(f"{row['contrast']:<28} {row['method']:<14} {signed(row['estimate_mpg']):>12} {interval:>20} "
                      f"{'n/a' if n is None else n:>4}")
     lines += ["", "wrote " + ", ".join(str(p) for p in written)
               + f" and {len(figures)} figure{'s' * (len(figures) != 1)} in {written[0].parent / FIGURES}"]

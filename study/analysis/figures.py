@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from study.analysis.results import StudyAnalysis, ordered_conditions
+from study.analysis.results import StudyAnalysis, _flag, ordered_conditions
 from study.analysis.runs import q_max_row_change
-from study.figures import plt, saved
+from study.figures import draw_transition_heatmap, plt, saved
 
 MAX_PANEL_IN = 12.0
 """The largest side of a Q-hat panel (inches): a 50-bin Q would otherwise ask for a 36-inch one."""
@@ -192,8 +192,8 @@ def q_hat_choice(analysis: StudyAnalysis, participant: str) -> QHatChoice | None
     run, in (session, run) order; None when neither is recorded."""
     runs = analysis.study.runs
     mine = runs[runs["participant"].astype(str) == participant].sort_values(["session", "run"])
-    experimental = mine[~mine["practice"].fillna(False).astype(bool)]
-    complete = mine[(mine["status"] == "complete") & ~mine["recovered"].fillna(False).astype(bool)]
+    experimental = mine[~_flag(mine["practice"])]
+    complete = mine[(mine["status"] == "complete") & ~_flag(mine["recovered"])]
     first = next((r for r in experimental.itertuples() if _model(analysis.study.models, r) is not None), None)
     last = next((r for r in reversed(list(complete.itertuples())) if _model(analysis.study.models, r) is not None),
                 None)
@@ -220,24 +220,15 @@ def q_hat_participants(analysis: StudyAnalysis) -> tuple[list[str], int]:
 
 
 def _draw_q(ax, q: np.ndarray | None, bins_mps2: tuple[float, ...], title: str):
-    """One Q-hat as a heatmap on ``ax`` (the layout of :func:`study.figures.plot_transition_heatmap`)."""
+    """One Q-hat as a heatmap on ``ax`` (:func:`study.figures.draw_transition_heatmap`), its bins
+    labelled by index when their values do not match its size; "not recorded" if None."""
     ax.set_title(title, fontsize=9)
     if q is None:
         _empty(ax, "not recorded")
         return None
     q = np.asarray(q, dtype=float)
-    image = ax.imshow(q, cmap="viridis", vmin=0.0, vmax=1.0)
-    labels = [f"{v:+.2f}" for v in bins_mps2] if len(bins_mps2) == q.shape[0] else [str(i) for i in range(len(q))]
-    ax.set_xticks(range(len(labels)), labels, rotation=45 if len(labels) > 5 else 0, fontsize=8)
-    ax.set_yticks(range(len(labels)), labels, fontsize=8)
-    ax.set_xlabel("next bin (m/s²)")
-    ax.set_ylabel("current bin (m/s²)")
-    if q.shape[0] <= MAX_ANNOTATED_BINS:
-        for a in range(q.shape[0]):
-            for b in range(q.shape[1]):
-                ax.text(b, a, "n/a" if not np.isfinite(q[a, b]) else f"{q[a, b]:.2f}", ha="center", va="center",
-                        fontsize=7, color="white" if not np.isfinite(q[a, b]) or q[a, b] < 0.6 else "black")
-    return image
+    return draw_transition_heatmap(ax, q, bins_mps2 if len(bins_mps2) == q.shape[0] else None, quantity="bin",
+                                   fontsize=7, tick_fontsize=8, rotate_over=5, max_annotated=MAX_ANNOTATED_BINS)
 
 
 def plot_q_hat(choice: QHatChoice, path: Path) -> Path:

@@ -36,12 +36,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-import statsmodels.formula.api as smf
 from scipy import stats
 
 FIT_METHODS = (None, "lbfgs", "powell")
 """The optimisers tried in turn; ``None`` is statsmodels' default sequence."""
 LEVEL = 0.95
+COLLINEAR = "the fixed effects are collinear (rank-deficient design)"
+"""Why a fit is undefined when its design matrix is rank deficient."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +65,9 @@ class MixedFit:
         The fixed effects as fitted (or tried); empty when no model was built.
     df : float
         The t distribution's degrees of freedom; NaN when no model was fitted.
+    rank_deficient : bool
+        Whether it is undefined because the fixed effects are collinear (the design
+        matrix is rank deficient), as :func:`fit_mixed` found.
     """
 
     estimate: float
@@ -74,6 +78,7 @@ class MixedFit:
     warnings: tuple[str, ...] = ()
     formula: str = ""
     df: float = np.nan
+    rank_deficient: bool = False
 
     @property
     def has_value(self) -> bool:
@@ -97,6 +102,8 @@ def t_interval(estimate: float, se: float, df: float, level: float = LEVEL) -> t
 def full_rank(data: pd.DataFrame, formula: str, groups: str = "participant") -> bool:
     """Whether the fixed effects of ``formula`` can be told apart on ``data`` (the design
     matrix has full column rank); e.g. not when position is confounded with condition."""
+    import statsmodels.formula.api as smf  # here, not at import: statsmodels is slow to load (~150 ms)
+
     exog = smf.mixedlm(formula, data, groups=data[groups]).exog
     return bool(np.linalg.matrix_rank(exog) == exog.shape[1])
 
@@ -132,14 +139,16 @@ def fit_mixed(data: pd.DataFrame, formula: str, coefficient: str, groups: str = 
     MixedFit
         Undefined (with the reason) when the design is rank deficient, when no optimiser of
         :data:`FIT_METHODS` converges, when ``df`` is below 1, or when the interval is not
-        finite.
+        finite; ``rank_deficient`` is set in the first case.
     """
+    import statsmodels.formula.api as smf  # here, not at import: statsmodels is slow to load (~150 ms)
+
     try:
         model = smf.mixedlm(formula, data, groups=data[groups])
     except Exception as error:  # a formula that cannot be built on these data: say so, never crash
         return undefined_fit(f"the model cannot be built ({type(error).__name__}: {error})")
     if np.linalg.matrix_rank(model.exog) < model.exog.shape[1]:
-        return undefined_fit("the fixed effects are collinear (rank-deficient design)", formula=formula)
+        return MixedFit(np.nan, np.nan, np.nan, np.nan, COLLINEAR, formula=formula, rank_deficient=True)
     if coefficient not in model.exog_names:
         return undefined_fit(f"no coefficient {coefficient} in the model", formula=formula)
     df = float(data[groups].nunique() - 1 if df is None else df)
@@ -228,16 +237,15 @@ def contrast_model(runs: pd.DataFrame, a: str, b: str) -> tuple[MixedFit, int, i
     if with_lights:
         notes.append(f"C(lights) added: the pairs span {data['lights'].nunique()} lights")
     coefficient = f"C(condition, Treatment(reference={b!r}))[T.{a}]"
-    # the lights explain everything: not expected, as every participant's lights have runs of both conditions
-    if not full_rank(data, _condition_formula(a, b, False, with_lights)):
-        reason = (f"{a} - {b} cannot be told from a difference of lights" if with_lights
-                  else "the fixed effects are collinear (rank-deficient design)")
-        return undefined_fit("; ".join(notes + [reason]), formula=_condition_formula(a, b, False, with_lights)), \
-            both, unused
-    if without_position := not full_rank(data, _condition_formula(a, b, True, with_lights)):
+    fit = fit_mixed(data, _condition_formula(a, b, True, with_lights), coefficient, df=both - 1)
+    if fit.rank_deficient:  # position cannot be told from condition (a fixed order): refit without it
+        fit = fit_mixed(data, _condition_formula(a, b, False, with_lights), coefficient, df=both - 1)
+        # the lights explain everything: not expected, as every participant's lights have runs of both conditions
+        if fit.rank_deficient:
+            reason = f"{a} - {b} cannot be told from a difference of lights" if with_lights else COLLINEAR
+            return undefined_fit("; ".join(notes + [reason]), formula=fit.formula), both, unused
         notes.append("fitted without position, which cannot be told from condition here "
                      "(the estimate includes any order effect)")
-    fit = fit_mixed(data, _condition_formula(a, b, not without_position, with_lights), coefficient, df=both - 1)
     note = "; ".join(notes + ([fit.note] if fit.note else []))
     return MixedFit(fit.estimate, fit.low, fit.high, fit.p_value, note, fit.warnings, fit.formula, fit.df), \
         both, unused
@@ -256,7 +264,7 @@ def order_model(runs: pd.DataFrame) -> tuple[MixedFit, int]:
     with_lights = data["lights"].nunique() > 1
     fit = fit_mixed(data, "mpg ~ C(condition) + position" + (" + C(lights)" if with_lights else ""), "position",
                     df=n - 1)
-    if fit.note.startswith("the fixed effects are collinear"):
+    if fit.rank_deficient:
         fit = undefined_fit("position cannot be told from condition (a fixed order?)", fit.warnings, fit.formula)
     if with_lights:
         fit = MixedFit(fit.estimate, fit.low, fit.high, fit.p_value,

@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 
 from study.analysis import figures as analysis_figures
-from study.analysis.checks import (all_checks, count, estimate_of, interval, number, plain, plural, signed, text,
-                                   three)
+from study.analysis.checks import (Check, all_checks, count, estimate_of, interval, number, plain, plural, signed,
+                                   text, three, weaknesses)
 from study.analysis.figures import q_hat_participants
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis, ordered_conditions
 from study.report import ranked, verdict
@@ -237,7 +237,8 @@ def figure_lines(analysis: StudyAnalysis, figures: list[Path], out) -> list[str]
     if having:
         lines.append(f"Q-hat before each participant's first experimental block and after their last complete run, "
                      f"for {len(q_hats)} of the {having} participants with a Q-hat"
-                     + (f" (at most {analysis_figures.MAX_PARTICIPANT_FIGURES} are drawn)" if having > len(drawn) else "")
+                     + (f" (at most {analysis_figures.MAX_PARTICIPANT_FIGURES} are drawn)"
+                        if having > len(drawn) else "")
                      + (": " + ", ".join(q_hats) + "." if q_hats else "."))
     return lines or ["(none)"]
 
@@ -257,13 +258,13 @@ EXCLUSION_TABLE = {"contrast": text, "participant": text, "session": count, "run
                    "reason": text}
 ORDER_TABLE = {"term": text, "method": text, "estimate_mpg": signed, "ci_low": signed, "ci_high": signed,
                "p_value": three, "n_participants": count, "note": text}
-POSITION_TABLE = {"position": count, "n_runs": count, "n_participants": count, "mean_mpg": plain, "ci_low": plain, "ci_high": plain,
-                  "mean_q_max_row_change": three}
+POSITION_TABLE = {"position": count, "n_runs": count, "n_participants": count, "mean_mpg": plain, "ci_low": plain,
+                  "ci_high": plain, "mean_q_max_row_change": three}
 GROUP_TABLE = {"group": text, "n_participants": count, "mean_mpg": plain}
 FEW_STEPS_TABLE = {"participant": text, "session": count, "run": count, "condition": text, "steps": count}
 
 
-def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict) -> str:
+def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict, found: list[Check] | None = None) -> str:
     """The markdown report of a study's analysis (docs/design.md §12.3).
 
     Parameters
@@ -276,6 +277,9 @@ def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict) -> st
         folder) when given, else as given.
     meta : dict
         ``root``, ``software_version``, ``command``, optional ``out``.
+    found : list of Check, optional
+        The checks of :func:`study.analysis.checks.all_checks` on ``analysis``, when the
+        caller has them already (they are run if None).
 
     Returns
     -------
@@ -295,9 +299,9 @@ def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict) -> st
              f"- contrasts: {', '.join(names) or 'none'}", "",
              "## Conclusions", ""]
     lines += conclusions(analysis)
-    found = all_checks(analysis)
+    found = all_checks(analysis) if found is None else found
     lines += ["", "## What weakens the result", ""]
-    lines += [f"- {c.sentence}" for c in found if c.flagged] or ["- No check found a weakness."]
+    lines += [f"- {said}" for said in weaknesses(analysis, found)] or ["- No check found a weakness."]
     lines += ["", "Checked without a finding:", ""] + ([f"- {c.sentence}" for c in found if not c.flagged]
                                                       or ["- (none)"])
     lines += ["", "## Conditions", ""] + table(in_condition_order(analysis.conditions), CONDITION_TABLE)

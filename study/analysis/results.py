@@ -245,9 +245,17 @@ def pair_runs(runs: pd.DataFrame, a: str, b: str) -> tuple[pd.DataFrame, pd.Data
     pairs, exclusions : pandas.DataFrame
         Columns :data:`PAIR_COLUMNS` and :data:`EXCLUSION_COLUMNS`.
     """
-    contrast, experimental = f"{a}-{b}", _prepared(runs)
+    return _pair_prepared(_prepared(runs), a, b, runs["participant"])
+
+
+def _pair_prepared(experimental: pd.DataFrame, a: str, b: str, participants: pd.Series
+                   ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """:func:`pair_runs` on runs already prepared (:func:`_prepared`, once for every contrast);
+    ``participants`` are the study's (practice blocks included: one without experimental
+    runs still has its missing blocks listed)."""
+    contrast = f"{a}-{b}"
     pair_rows, excluded = [], []
-    for participant in sorted(runs["participant"].astype(str).unique()):
+    for participant in sorted(participants.astype(str).unique()):
         mine = experimental[(experimental["participant"].astype(str) == participant)
                             & experimental["condition"].isin((a, b))]
         for run in mine[~mine["analyzable"]].itertuples():
@@ -342,12 +350,7 @@ def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str
                 filter(None, [f"fewer than {MIN_BOOTSTRAP_PARTICIPANTS} participants for a bootstrap", averaged])))
             continue
         estimate = estimator(means["mpg_a"].to_numpy(), means["mpg_b"].to_numpy(), LEVEL)
-        p = np.nan
-        if method == "paired-t":
-            with np.errstate(all="ignore"), warnings.catch_warnings():
-                warnings.simplefilter("ignore", RuntimeWarning)  # equal differences: t is infinite, or 0/0
-                p = float(stats.ttest_rel(means["mpg_a"], means["mpg_b"]).pvalue)
-        row(method, estimate.value, estimate.low, estimate.high, n, p, paired_out,
+        row(method, estimate.value, estimate.low, estimate.high, n, estimate.p_value, paired_out,
             "; ".join(filter(None, [estimate.undefined, averaged])))
     fit, both, unused = contrast_model(runs, a, b)
     row("mixed-model", fit.estimate, fit.low, fit.high, both, fit.p_value, unused, fit.note, fit.formula)
@@ -480,12 +483,12 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
     StudyAnalysis
     """
     if expected_groups is None:
-        expected_groups = getattr(study, "protocol_groups", None)
+        expected_groups = study.protocol_groups
     source = study.runs.reset_index(drop=True)
     runs = _prepared(source)
     rows, differences, pairs, exclusions, notes = [], [], [], [], []
     for a, b in dict.fromkeys(tuple(c) for c in contrasts):
-        contrast_pairs, contrast_exclusions = pair_runs(source, a, b)
+        contrast_pairs, contrast_exclusions = _pair_prepared(runs, a, b, source["participant"])
         contrast_rows, contrast_differences, contrast_notes = _contrast_rows(runs, contrast_pairs, a, b)
         rows += contrast_rows
         notes += contrast_notes

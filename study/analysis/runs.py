@@ -34,7 +34,6 @@ are read as they stand.
 """
 
 import csv
-import fcntl
 import io
 import json
 import math
@@ -51,9 +50,10 @@ from sim.fuel import miles_per_gallon
 from drivermodel.fitting import MAX_BINS
 from study.configfile import build, read_toml
 from study.errors import InputError
-from study.lab.dataset import PARTICIPANTS_FILE, missing_dataset_files
-from study.lab.protocol import Protocol, load_protocol
-from study.lab.recorder import _read_sidecar
+from driverloop_data import resource
+from study.lab.dataset import NOT_APPLICABLE, PARTICIPANTS_FILE, missing_dataset_files, read_participants
+from study.lab.protocol import Protocol
+from study.lab.recorder import MAX_SIDECAR_BYTES, _read_sidecar, probe_run
 
 RUN_COLUMNS = (
     "participant", "session", "run", "block", "condition", "group", "position", "practice", "scenario", "seed",
@@ -86,7 +86,6 @@ EXTRA_COLUMNS = ("results_source",)
 STATUSES = ("complete", "aborted", "running")
 MAX_TABLE_BYTES = 64 * 2**20
 """The largest step log read (64 MiB: over 200 hours of steps at the paper's 0.5 s)."""
-MAX_SIDECAR_BYTES = 16 * 2**20
 STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
 """The step log's columns read; each is a number or ``n/a`` on every row."""
 OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
@@ -94,6 +93,9 @@ OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
 RUN_NAME = re.compile(r"sub-([A-Za-z0-9]+)_ses-([0-9]+)_task-[A-Za-z0-9]+_run-([0-9]+)_beh\.(json|tsv)")
 DEFAULT_PROTOCOL = "default"
 """The ``protocol_source`` of a session run with the shipped protocol."""
+SHIPPED_PROTOCOL = "protocols/default.toml"
+"""The shipped protocol's resource (:func:`driverloop_data.resource`), as
+:func:`study.lab.protocol.load_protocol` finds it."""
 PRACTICE_BLOCK = "practice"
 """The practice block's name when a run's protocol does not load (the shipped protocol's)."""
 _INTS = ("session", "run", "steps")
@@ -156,10 +158,10 @@ def read_study(root: Path) -> StudyRuns:
     StudyRuns
         One row per run (see the module's docstring for where each value comes from),
         the runs' Q-hat, the number of counterbalancing groups of their protocol, and
-        the warnings: BIDS dataset files missing, a group in ``participants.tsv`` that
-        disagrees with the runs', runs naming different protocols or a protocol that
-        does not read, live or interrupted runs, a step count that disagrees with the
-        sidecar's.
+        the warnings: BIDS dataset files missing, a ``participants.tsv`` that does not
+        read or a group in it that disagrees with the runs', runs naming different
+        protocols or a protocol that does not read, live or interrupted runs, a step
+        count that disagrees with the sidecar's.
 
     Raises
     ------
@@ -239,7 +241,7 @@ def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
     _check_table(table)
     notes, state = [], "closed"
     if sidecar.get("status") == "running":
-        state, sidecar, steps = _read_running(path, table, sidecar)
+        state, sidecar, steps = _read_running(path, table)
     else:
         steps = _read_steps(table, running=False)
     get = _Fields(path, sidecar)
@@ -281,30 +283,15 @@ def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
 
 
 def _sidecar(path: Path) -> dict:
-    try:
-        size = path.stat().st_size
-    except OSError:
-        size = 0  # _read_sidecar names what is wrong
-    if size > MAX_SIDECAR_BYTES:
-        raise InputError(f"{path}: more than {MAX_SIDECAR_BYTES:,} bytes, the largest sidecar analyze reads")
-    return _read_sidecar(path)
+    return _read_sidecar(path, MAX_SIDECAR_BYTES)
 
 
-def _read_running(path: Path, table: Path, sidecar: dict) -> tuple[str, dict, pd.DataFrame]:
-    """A run whose sidecar says running: ``live`` while its recorder holds the lock, else
-    ``interrupted`` (or ``closed`` if it closed meanwhile), read under a shared lock."""
-    try:
-        handle = open(table, "rb")
-    except OSError as exc:
-        raise InputError(f"{table}: the run's step log cannot be read ({exc.strerror or exc})") from None
-    with handle:
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
-        except BlockingIOError:
-            return "live", sidecar, _read_steps(table, running=True)
-        sidecar = _sidecar(path)  # again, under the lock: it may have closed meanwhile
-        running = sidecar.get("status") == "running"
-        return ("interrupted" if running else "closed"), sidecar, _read_steps(table, running=running)
+def _read_running(path: Path, table: Path) -> tuple[str, dict, pd.DataFrame]:
+    """A run whose sidecar said running: ``live`` while its recorder holds the lock, else
+    ``interrupted`` (or ``closed`` if it closed meanwhile), read under a shared lock
+    (:func:`study.lab.recorder.probe_run`)."""
+    with probe_run(path, exclusive=False, max_bytes=MAX_SIDECAR_BYTES) as (state, sidecar):
+        return state, sidecar, _read_steps(table, running=state != "closed")
 
 
 class _Fields:
@@ -516,19 +503,17 @@ def _dataset_warnings(root: Path, runs: pd.DataFrame) -> list[str]:
     notes = [f"{root / name} is missing: not a BIDS dataset (recordings made before driverloop wrote it); "
              "driverloop session writes it" for name in missing_dataset_files(root)]
     path = root / PARTICIPANTS_FILE
-    if not path.is_file():
-        return notes
     try:
-        if path.stat().st_size > MAX_TABLE_BYTES:
-            return notes + [f"{path}: too large to read; its groups were not checked"]
-        listed = pd.read_csv(path, sep="\t", dtype=str, keep_default_na=False, na_values=["n/a"])
-    except (OSError, ValueError, pd.errors.ParserError) as exc:
-        return notes + [f"{path}: cannot be read ({type(exc).__name__}); its groups were not checked"]
-    if "participant_id" not in listed:
-        return notes + [f"{path}: has no participant_id column; its groups were not checked"]
-    if "group" not in listed:
+        table = read_participants(path, "its groups were not checked", MAX_TABLE_BYTES)
+    except InputError as exc:
+        return notes + [str(exc)]
+    if table is None:
         return notes
-    groups = dict(zip(listed["participant_id"].str.strip(), listed["group"]))
+    header, listed = table
+    if "group" not in header:
+        return notes
+    column = header.index("group")
+    groups = {row[0]: row[column] for row in listed}
     for participant, theirs in runs.groupby("participant", sort=True)["group"]:
         label = f"sub-{participant}"
         if label not in groups:
@@ -536,8 +521,8 @@ def _dataset_warnings(root: Path, runs: pd.DataFrame) -> list[str]:
             continue
         recorded = sorted({int(g) for g in theirs.dropna()})
         listed_group = groups[label]
-        if recorded and isinstance(listed_group, str) and [listed_group.strip()] != [str(g) for g in recorded]:
-            notes.append(f"{path}: {label}'s group is {listed_group.strip()}, but its runs' sidecars say "
+        if recorded and listed_group != NOT_APPLICABLE and [listed_group] != [str(g) for g in recorded]:
+            notes.append(f"{path}: {label}'s group is {listed_group}, but its runs' sidecars say "
                          f"{', '.join(map(str, recorded))}")
     return notes
 
@@ -575,19 +560,15 @@ def _read_protocol(root: Path, source: str) -> tuple[Protocol | None, str | None
     """The protocol ``source`` names (its structure: the fields of :class:`Protocol`) or None
     with a warning. A relative path is tried as given, then relative to ``root``."""
     unchecked = "its counterbalancing groups are not checked"
-    if source == DEFAULT_PROTOCOL:
-        return load_protocol(None), None
-    given = Path(source)
+    given = Path(str(resource(SHIPPED_PROTOCOL))) if source == DEFAULT_PROTOCOL else Path(source)
     candidates = [given] if given.is_absolute() else [given, root / given]
     found = next((p for p in candidates if _exists(p)), None)
-    if found is not None and not found.is_file():
-        return None, f"{found}: the runs' protocol is not a regular file; {unchecked}"
     if found is None:
         tried = ("" if given.is_absolute() else
                  f" (a path relative to where driverloop session ran: tried from where analyze runs, {_here()}, "
                  f"and from the recordings root, {root})")
         return None, f"{source}: the runs' protocol file is gone{tried}; {unchecked}"
-    try:
+    try:  # read_toml refuses a folder, a device or a pipe
         return build(Protocol, read_toml(found), str(found)), None
     except (InputError, OSError) as exc:
         return None, f"the runs' protocol does not read: {exc}; {unchecked}"

@@ -34,17 +34,16 @@ with nothing recorded.
 """
 
 import fcntl
-import json
 import os
 import re
-import sys
 from contextlib import contextmanager
 from pathlib import Path
 
 from sim.files import write_json_atomically, write_text_atomically
 from study.errors import InputError
 from study.lab.protocol import participant_label
-from study.lab.recorder import BEH_COLUMN_DESCRIPTIONS, EVENT_COLUMN_DESCRIPTIONS, TASK
+from study.lab.recorder import (BEH_COLUMN_DESCRIPTIONS, EVENT_COLUMN_DESCRIPTIONS, TASK, read_json_object,
+                                 read_text)
 
 DATASET_NAME = "driverloop eco-driving lab recordings"
 BIDS_VERSION = "1.9.0"
@@ -83,6 +82,8 @@ COLUMN_DESCRIPTIONS = {
 }
 PARTICIPANT_ID = re.compile(r"sub-[0-9A-Za-z]+")
 NOT_APPLICABLE = "n/a"
+RECORDED_NOTHING = "nothing was recorded"
+"""The last words of every refusal of :func:`record_participant`."""
 
 
 def record_participant(root: Path, participant: str, group: int, software_version: str) -> None:
@@ -117,7 +118,7 @@ def record_participant(root: Path, participant: str, group: int, software_versio
         sidecar = _read_json_object(sidecar_path, "participants sidecar")
         dictionaries = {name: _read_json_object(root / name, "data dictionary") for name in DATA_DICTIONARIES}
         table_path = root / PARTICIPANTS_FILE
-        table = _read_participants(table_path)
+        table = read_participants(table_path)
         rows = _with_participant(table_path, table, participant, group)
         ignore_path = root / BIDSIGNORE_FILE
         ignored = _read_text(ignore_path, "BIDS ignore file") or ""
@@ -204,47 +205,17 @@ def _locked(path: Path):
         os.close(fd)  # releases the lock
 
 
-def _read_text(path: Path, what: str) -> str | None:
-    """``path``'s text, None if it does not exist, InputError naming it if it cannot be read."""
-    try:
-        return path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        return None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a readable {what} (not UTF-8 text); nothing was recorded") from None
-    except OSError as exc:
-        raise InputError(f"{path}: not a readable {what} ({exc.strerror or type(exc).__name__}); "
-                         "nothing was recorded") from None
+def _read_text(path: Path, what: str, consequence: str = RECORDED_NOTHING,
+               max_bytes: int | None = None) -> str | None:
+    """``path``'s text (a byte-order mark dropped), None if it does not exist; InputError
+    naming it if it is not a regular file (a pipe would hang the session, holding the
+    lock) or cannot be read (:func:`study.lab.recorder.read_text`)."""
+    return read_text(path, what, consequence, max_bytes, encoding="utf-8-sig")
 
 
 def _read_json_object(path: Path, what: str) -> dict | None:
-    """A JSON object from ``path`` (None if missing); InputError naming it if it is not one."""
-    text = _read_text(path, what)
-    if text is None:
-        return None
-    try:
-        document = json.loads(text, parse_constant=_no_constant)
-    except _NotStrictJson as exc:
-        raise InputError(f"{path}: not a readable {what} (not JSON: {exc} is not a JSON number); "
-                         "nothing was recorded") from None
-    except RecursionError:
-        raise InputError(f"{path}: not a {what} (nested too deep); nothing was recorded") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not a readable {what} (not JSON: {exc}); nothing was recorded") from None
-    except ValueError:  # an integer over Python's integer-string conversion limit
-        raise InputError(f"{path}: not a readable {what} (a number with more than "
-                         f"{sys.get_int_max_str_digits()} digits); nothing was recorded") from None
-    if not isinstance(document, dict):
-        raise InputError(f"{path}: not a {what} (expected a JSON object); nothing was recorded")
-    return document
-
-
-class _NotStrictJson(Exception):
-    """NaN or Infinity in a file: Python's json reads them, BIDS readers (and a strict rewrite) do not."""
-
-
-def _no_constant(name: str):
-    raise _NotStrictJson(name)
+    """A strict JSON object from ``path`` (None if missing); InputError naming it if it is not one."""
+    return read_json_object(path, what, RECORDED_NOTHING, strict=True, encoding="utf-8-sig")
 
 
 def _check_generated_by(path: Path, description: dict | None) -> None:
@@ -288,9 +259,27 @@ def _release(version: str) -> tuple[int, ...] | None:
     return tuple(numbers)
 
 
-def _read_participants(path: Path) -> tuple[list[str], list[list[str]]] | None:
-    """``participants.tsv`` as (header, rows), None if missing; InputError naming it if malformed."""
-    text = _read_text(path, "participants table")
+def read_participants(path: Path, consequence: str = RECORDED_NOTHING,
+                      max_bytes: int | None = None) -> tuple[list[str], list[list[str]]] | None:
+    """``participants.tsv`` as (header, rows) of cells, None if it does not exist.
+
+    Parameters
+    ----------
+    path : Path
+    consequence : str
+        The last words of a refusal (``nothing was recorded``).
+    max_bytes : int, optional
+        The largest table read (no bound if None).
+
+    Raises
+    ------
+    InputError
+        One line naming ``path``: not a regular file, unreadable, or not a participants
+        table (no ``participant_id`` first column, a column named twice, a ragged row, a
+        ``participant_id`` that is not ``sub-<label>`` or is listed twice, a ``group``
+        that is not an integer or ``n/a``).
+    """
+    text = _read_text(path, "participants table", consequence, max_bytes)
     if text is None:
         return None
     bad = f"{path}: not a participants table"
@@ -298,27 +287,27 @@ def _read_participants(path: Path) -> tuple[list[str], list[list[str]]] | None:
     while lines and not lines[-1]:
         lines.pop()
     if not lines:
-        raise InputError(f"{bad} (empty; expected a header starting with participant_id); nothing was recorded")
+        raise InputError(f"{bad} (empty; expected a header starting with participant_id); {consequence}")
     header = lines[0].split("\t")
     if header[0] != "participant_id":
         raise InputError(f"{bad} (its first column is {header[0][:40]!r}, expected participant_id); "
-                         "nothing was recorded")
+                         f"{consequence}")
     if len(set(header)) != len(header):
-        raise InputError(f"{bad} (a column is named twice); nothing was recorded")
+        raise InputError(f"{bad} (a column is named twice); {consequence}")
     rows, seen = [], set()
     for number, line in enumerate(lines[1:], start=2):
         row = line.split("\t")
         if len(row) != len(header):
             raise InputError(f"{bad} (line {number} has {len(row)} cells, its header {len(header)}); "
-                             "nothing was recorded")
+                             f"{consequence}")
         if not PARTICIPANT_ID.fullmatch(row[0]):
             raise InputError(f"{bad} (line {number}: participant_id {row[0][:40]!r} is not sub-<label>); "
-                             "nothing was recorded")
+                             f"{consequence}")
         if row[0] in seen:
-            raise InputError(f"{bad} (line {number}: {row[0]} is listed twice); nothing was recorded")
+            raise InputError(f"{bad} (line {number}: {row[0]} is listed twice); {consequence}")
         if "group" in header and not _is_group(row[header.index("group")]):
             raise InputError(f"{bad} (line {number}: group {row[header.index('group')][:40]!r} is not an "
-                             "integer or n/a); nothing was recorded")
+                             f"integer or n/a); {consequence}")
         seen.add(row[0])
         rows.append(row)
     return header, rows

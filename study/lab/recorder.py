@@ -30,17 +30,21 @@ run's ``_beh.tsv``, from before its sidecar first says ``running`` until after i
 ``complete`` or ``aborted``. The operating system drops the lock when the process ends,
 however it ends (even on SIGKILL), so a run whose sidecar says ``running`` but whose
 lock is free was interrupted: :func:`recover` closes it as ``aborted``, and leaves a
-live run alone. The sidecar names the recording process (``recorder_pid``,
+live run alone (:func:`probe_run` tells the two apart, for it and for the analysis).
+The sidecar names the recording process (``recorder_pid``,
 ``recorder_host``) so that a skipped run can be traced to it.
 """
 
+import errno
 import fcntl
 import json
 import os
 import re
 import socket
+import stat
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,6 +130,8 @@ DATATYPE = "beh"
 """The BIDS datatype folder of a session's runs (behavioural data)."""
 SYNC_EVERY_S = 0.5
 RUN_PATTERN = re.compile(r"_run-(\d+)_beh\.json$")
+MAX_SIDECAR_BYTES = 16 * 2**20
+"""The largest sidecar read (16 MiB; driverloop writes a few kilobytes)."""
 RUN_FILE_PATTERN = re.compile(r"(_run-\d+)_(beh|frames|events)\.(tsv|json)$")
 """The end of a run's file name (a root's data dictionary ``task-ecodrive_beh.json`` is no run's)."""
 
@@ -300,52 +306,175 @@ def recover(path: Path) -> Recovery:
         _check_run_tables(str(sidecar_path)[: -len("_beh.json")])
     recovered, live = [], []
     for sidecar_path in running:
-        prefix = str(sidecar_path)[: -len("_beh.json")]
-        beh_path = Path(f"{prefix}_beh.tsv")
-        lock = open(beh_path, "rb") if beh_path.exists() else None
-        try:
-            if lock is not None:
-                try:
-                    fcntl.flock(lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-                except BlockingIOError:
-                    sidecar = _read_sidecar(sidecar_path)
-                    live.append(LiveRun(sidecar_path, sidecar.get("recorder_pid"),
-                                               sidecar.get("recorder_host")))
-                    continue
-            sidecar = _read_sidecar(sidecar_path)  # again, under the lock: it may have closed meanwhile
-            if sidecar.get("status") != "running":
-                continue
-            _close_interrupted(prefix, sidecar_path, sidecar)
-            recovered.append(sidecar_path)
-        finally:
-            if lock is not None:
-                lock.close()
+        with probe_run(sidecar_path, exclusive=True) as (state, sidecar):
+            if state == "live":
+                live.append(LiveRun(sidecar_path, sidecar.get("recorder_pid"), sidecar.get("recorder_host")))
+            elif state == "interrupted":
+                _close_interrupted(str(sidecar_path)[: -len("_beh.json")], sidecar_path, sidecar)
+                recovered.append(sidecar_path)
     return Recovery(tuple(recovered), tuple(live))
 
 
-def _read_sidecar(path: Path) -> dict:
-    """A run's sidecar; :class:`InputError` naming it if it is missing, not a regular file
-    (a device or a pipe, which would never end) or not a JSON object."""
-    if (path.exists() or path.is_symlink()) and not path.is_dir() and not path.is_file():
-        raise InputError(f"{path}: not a readable sidecar (not a regular file); nothing was changed")
+@contextmanager
+def probe_run(sidecar_path: Path, exclusive: bool, max_bytes: int | None = MAX_SIDECAR_BYTES):
+    """Whether the run of ``sidecar_path`` is live, and its sidecar, read under the run's lock.
+
+    The run's ``_beh.tsv`` is locked without waiting (``flock``, exclusively or shared):
+    if its recorder holds it, the run is ``live``; else the lock is held until the block
+    ends, and the sidecar, read again under it (the run may have closed since it was
+    last read), says whether it is ``interrupted`` (still ``running``) or ``closed``. A
+    run without its ``_beh.tsv`` (a crash before it was written) is probed unlocked.
+
+    Parameters
+    ----------
+    sidecar_path : Path
+        The run's ``_beh.json``.
+    exclusive : bool
+        An exclusive lock (to change the run: :func:`recover`) or a shared one (to read it).
+    max_bytes : int, optional
+        The largest sidecar read (:data:`MAX_SIDECAR_BYTES`; no bound if None).
+
+    Yields
+    ------
+    tuple of (str, dict)
+        The state, ``live``, ``interrupted`` or ``closed``, and the sidecar. A live run
+        whose sidecar already says it has ended is ``closed`` (its recorder writes the
+        sidecar last, after syncing every table).
+
+    Raises
+    ------
+    InputError
+        The step log is there but cannot be opened, or the sidecar does not read.
+    """
+    beh_path = Path(str(sidecar_path)[: -len("_beh.json")] + "_beh.tsv")
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        lock = open(beh_path, "rb")
     except FileNotFoundError:
-        raise InputError(f"{path}: the run's sidecar is missing") from None
-    except RecursionError:
-        raise InputError(f"{path}: not a sidecar (lists or objects nested too deep); nothing was changed") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not a readable sidecar (not JSON: {exc}); "
-                         "nothing was changed") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path}: not a readable sidecar (not UTF-8 text); nothing was changed") from None
-    except ValueError:  # an integer over Python's integer-string conversion limit
-        raise InputError(f"{path}: not a readable sidecar (a number with more than {sys.get_int_max_str_digits()} "
-                         "digits); nothing was changed") from None
+        lock = None
     except OSError as exc:
-        raise InputError(f"{path}: not a readable sidecar ({type(exc).__name__}); nothing was changed") from None
+        raise InputError(f"{beh_path}: the run's step log cannot be read ({exc.strerror or exc})") from None
+    try:
+        blocked = False
+        if lock is not None:
+            try:
+                fcntl.flock(lock.fileno(), (fcntl.LOCK_EX if exclusive else fcntl.LOCK_SH) | fcntl.LOCK_NB)
+            except BlockingIOError:
+                blocked = True
+        sidecar = _read_sidecar(sidecar_path, max_bytes)
+        running = sidecar.get("status") == "running"
+        yield ("closed" if not running else "live" if blocked else "interrupted"), sidecar
+    finally:
+        if lock is not None:
+            lock.close()
+
+
+def read_text(path: Path, what: str, consequence: str, max_bytes: int | None = None,
+              encoding: str = "utf-8") -> str | None:
+    """``path``'s text, None if there is no such file.
+
+    Only a regular file is read: a device or a pipe, which would never end or would
+    wait for a writer for ever, is refused before it is opened (and again once opened,
+    should it have been swapped in meanwhile).
+
+    Parameters
+    ----------
+    path : Path
+    what : str
+        What the file is, in the messages (``sidecar``, ``participants table``).
+    consequence : str
+        What the refusal means, the messages' last words (``nothing was changed``).
+    max_bytes : int, optional
+        The largest file read; at most ``max_bytes + 1`` bytes are read (no bound if None).
+    encoding : str
+        ``utf-8``, or ``utf-8-sig`` to accept a byte-order mark.
+
+    Raises
+    ------
+    InputError
+        One line naming ``path``: not a regular file, larger than ``max_bytes``, not
+        text in ``encoding``, or unreadable (a folder, no permission ...).
+    """
+    unreadable = f"{path}: not a readable {what}"
+    try:
+        mode = os.stat(path).st_mode
+        if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):  # a folder: named as one below
+            raise InputError(f"{unreadable} (not a regular file); {consequence}")
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with open(fd, "rb") as handle:
+            mode = os.fstat(fd).st_mode
+            if stat.S_ISDIR(mode):
+                raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR))
+            if not stat.S_ISREG(mode):
+                raise InputError(f"{unreadable} (not a regular file); {consequence}")
+            data = handle.read() if max_bytes is None else handle.read(max_bytes + 1)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise InputError(f"{unreadable} ({exc.strerror or type(exc).__name__}); {consequence}") from None
+    if max_bytes is not None and len(data) > max_bytes:
+        raise InputError(f"{unreadable} (more than {max_bytes:,} bytes, the largest {what} read); {consequence}")
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError:
+        raise InputError(f"{unreadable} (not UTF-8 text); {consequence}") from None
+
+
+def read_json_object(path: Path, what: str = "sidecar", consequence: str = "nothing was changed",
+                     max_bytes: int | None = None, strict: bool = False, encoding: str = "utf-8") -> dict | None:
+    """The JSON object in ``path`` (a sidecar, a dataset file), None if there is no such file.
+
+    Read by :func:`read_text` (regular files only, at most ``max_bytes``).
+
+    Parameters
+    ----------
+    path : Path
+    what, consequence, max_bytes, encoding
+        As for :func:`read_text`.
+    strict : bool
+        Refuse ``NaN`` and ``Infinity``, which Python's ``json`` reads but strict JSON
+        readers (BIDS's among them) do not.
+
+    Raises
+    ------
+    InputError
+        One line naming ``path``: unreadable (see :func:`read_text`), not JSON (or not
+        strict JSON), nested too deep, a number with too many digits, or not an object.
+    """
+    text = read_text(path, what, consequence, max_bytes, encoding)
+    if text is None:
+        return None
+    try:
+        document = json.loads(text, parse_constant=_no_constant if strict else None)
+    except _NotStrictJson as exc:
+        raise InputError(f"{path}: not a readable {what} (not JSON: {exc} is not a JSON number); "
+                         f"{consequence}") from None
+    except RecursionError:
+        raise InputError(f"{path}: not a {what} (lists or objects nested too deep); {consequence}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}: not a readable {what} (not JSON: {exc}); {consequence}") from None
+    except ValueError:  # an integer over Python's integer-string conversion limit
+        raise InputError(f"{path}: not a readable {what} (a number with more than {sys.get_int_max_str_digits()} "
+                         f"digits); {consequence}") from None
     if not isinstance(document, dict):
-        raise InputError(f"{path}: not a sidecar (expected a JSON object); nothing was changed")
+        raise InputError(f"{path}: not a {what} (expected a JSON object); {consequence}")
+    return document
+
+
+class _NotStrictJson(Exception):
+    """NaN or Infinity in a file: Python's json reads them, BIDS readers (and a strict rewrite) do not."""
+
+
+def _no_constant(name: str):
+    raise _NotStrictJson(name)
+
+
+def _read_sidecar(path: Path, max_bytes: int | None = MAX_SIDECAR_BYTES) -> dict:
+    """A run's sidecar (:func:`read_json_object`); :class:`InputError` naming it if it is
+    missing, not a regular file (a device or a pipe, which would never end), larger than
+    ``max_bytes`` or not a JSON object."""
+    document = read_json_object(path, "sidecar", "nothing was changed", max_bytes)
+    if document is None:
+        raise InputError(f"{path}: the run's sidecar is missing")
     return document
 
 
