@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import patsy
 import pandas as pd
 import pytest
 import statsmodels.formula.api as smf
@@ -13,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from study.analysis.models import fit_mixed, full_rank
+from study.analysis.models import fit_mixed
 from study.analysis.results import (CONTRAST_COLUMNS, CONTRAST_METHODS, DIFFERENCE_COLUMNS, EXCLUSION_COLUMNS,
                                     MIN_BOOTSTRAP_PARTICIPANTS, MIN_RUN_STEPS, PAIR_COLUMNS, analyze_study, pair_runs,
                                     parse_contrast)
@@ -300,6 +301,12 @@ def test_a_fixed_order_fits_the_contrast_without_position_and_leaves_the_order_e
     assert mixed.estimate_mpg == pytest.approx(np.mean([a - b for a, b in HAND.values()]))
     order = analysis.order.iloc[0]
     assert np.isnan(order.estimate_mpg) and "cannot be told from condition" in order.note
+
+
+def full_rank(data: pd.DataFrame, formula: str) -> bool:
+    """Whether the fixed effects of ``formula`` have a design matrix of full column rank (by patsy, by hand)."""
+    exog = np.asarray(patsy.dmatrix(formula.split("~", 1)[1], data))
+    return bool(np.linalg.matrix_rank(exog) == exog.shape[1])
 
 
 def test_a_collinear_design_is_flagged_rank_deficient_and_a_full_rank_one_is_not():

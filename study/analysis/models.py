@@ -99,15 +99,6 @@ def t_interval(estimate: float, se: float, df: float, level: float = LEVEL) -> t
     return estimate - half, estimate + half, p
 
 
-def full_rank(data: pd.DataFrame, formula: str, groups: str = "participant") -> bool:
-    """Whether the fixed effects of ``formula`` can be told apart on ``data`` (the design
-    matrix has full column rank); e.g. not when position is confounded with condition."""
-    import statsmodels.formula.api as smf  # here, not at import: statsmodels is slow to load (~150 ms)
-
-    exog = smf.mixedlm(formula, data, groups=data[groups]).exog
-    return bool(np.linalg.matrix_rank(exog) == exog.shape[1])
-
-
 def _one_line(caught) -> list[str]:
     return [f"{w.category.__name__}: {' '.join(str(w.message).split())}" for w in caught]
 
