@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from sim.validation import require, require_non_negative, require_positive
 
 GRAVITY_MPS2 = 9.81
+KMH_PER_MPS = 3.6
+"""km/h in one m/s: the HUD shows speeds in km/h."""
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import pygame
 
+from sim.params import KMH_PER_MPS
 from study.lab.display import Display
 
 BACKGROUND = (18, 20, 26)
@@ -35,7 +36,6 @@ HELP_LINES = ("Up / W: throttle", "Down / S: brake", "P: pause", "H: this help",
               "The orange marker is the speed advised a moment ahead.",
               "Keep the needle inside its orange band, and follow the cue.")
 VIEW_BEHIND_M, VIEW_AHEAD_M = 40.0, 260.0
-KMH_PER_MPS = 3.6
 GAUGE_MAX_KMH = 90.0
 BAND_ALPHA = 130
 """Opacity (of 255) of the tolerance band drawn over the background."""

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.messages import Plan
+from sim.params import KMH_PER_MPS
 from sim.validation import require
 
-KMH_PER_MPS = 3.6
 PREVIEW_RANGE_S = (1.5, 3.0)
 """How far ahead the followable advice may look: past the ~1.2 s where preview stops
 helping a tracker, short enough that the plan's speed there still follows from what the
