@@ -46,7 +46,8 @@ from study.bench_dompc import time_do_mpc
 from study.episodes import build_controllers, build_drivers
 from study.errors import InputError
 from study.subcommand import add_subcommand
-from study.scenario import check_seed, load_scenario, with_overrides
+from study.names import check_seed
+from study.scenario import load_scenario, with_overrides
 
 MIN_PROBLEMS, MAX_PROBLEMS = 10, 2000
 """How many problems ``--problems`` may ask for. Each is recorded from an episode and

@@ -16,12 +16,11 @@ from study.figures import plot_runs, plot_space_time, plot_speed_comparison
 from study.outputs import output_folder
 from study.report import build_report
 from study.scenario import load_scenario, scenario_labels, with_overrides
-from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, run_episode_task
+from study.names import MAX_SEED, checked_name
+from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, run_episode_task
 
 MAX_RUNS = 10_000
 """The most paired seeds a reproduction accepts (``--runs``)."""
-MAX_SEED = 2**32 - 1
-"""Seeds are integers from 0 to this (``--seed`` and every seed after it)."""
 
 EXAMPLES = """examples:
   driverloop reproduce --out results/reproduce

@@ -26,6 +26,7 @@ from sim.world import WorldConfig
 from driverloop_data import resource
 from study.configfile import build, read_toml
 from study.errors import InputError
+from study.names import NAME_FORM, NAME_PATTERN
 
 CONTROLLER_NAMES = ("glosa",) + MPC_CONTROLLERS
 SHIPPED_SCENARIOS = ("paper-1", "paper-2")
@@ -46,10 +47,6 @@ MAX_LIGHTS = 10_000
 """Most traffic lights on the road (``light_count``, or as many as the fleet can reach)."""
 MAX_LIGHT_PHASES = 1_000_000
 """Most light phases drawn in an episode (lights x phases each; ``lights.csv`` has a row per phase)."""
-NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
-"""A scenario name, which becomes part of file names: letters, digits, ``.``, ``_`` and ``-``,
-at most 64 characters, not starting with ``.`` or ``-``."""
-NAME_FORM = "a name of letters, digits, '.', '_' or '-' (at most 64, not starting with '.' or '-')"
 
 
 @dataclass(frozen=True)
@@ -88,7 +85,7 @@ class Scenario:
     episode that would never finish or not fit in memory, or whose numbers would mean
     something else than they say:
 
-    * ``name`` is a label that can become part of a file name (:data:`NAME_PATTERN`);
+    * ``name`` is a label that can become part of a file name (:data:`study.names.NAME_PATTERN`);
     * ``world.duration_s <= 7200`` (:data:`MAX_DURATION_S`), ``world.step_s >= 0.01``
       (:data:`MIN_STEP_S`), and the step divides the duration (the summary's
       ``duration_s`` and ``mpg`` "after duration_s" are then exactly the simulated time);
@@ -333,12 +330,6 @@ def with_overrides(scenario: Scenario, *, controller: str | None = None, driver:
         raise InputError(f"{flag}: expected {exc.expected}, got {exc.got!r}") from None
     return checked(overridden)
 
-
-def check_seed(seed: int, flag: str = "--seed") -> int:
-    """An episode seed from the command line: an integer >= 0 (numpy's seeds cannot be negative)."""
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise InputError(f"{flag}: expected an integer >= 0, got {seed!r}")
-    return seed
 
 
 @contextmanager

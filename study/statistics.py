@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
+LEVEL = 0.95
+"""The confidence level of every interval driverloop reports."""
 BOOTSTRAP_SEED = 20161
 BOOTSTRAP_RESAMPLES = 10_000
 BOOTSTRAP_METHOD = "BCa"
@@ -92,7 +94,7 @@ def _paired_arrays(*arrays: np.ndarray) -> tuple[list[np.ndarray], str]:
     return values, ""
 
 
-def paired_difference(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Estimate:
+def paired_difference(a: np.ndarray, b: np.ndarray, level: float = LEVEL) -> Estimate:
     """Mean of ``a - b`` over paired seeds, with the t interval of :func:`scipy.stats.ttest_rel`.
 
     Parameters
@@ -128,7 +130,7 @@ MIN_BOOTSTRAP_PAIRS = 3
 """Fewest pairs a bootstrap interval is given for: with two, BCa's interval is just their range."""
 
 
-def bootstrap_paired_difference(a: np.ndarray, b: np.ndarray, level: float = 0.95) -> Estimate:
+def bootstrap_paired_difference(a: np.ndarray, b: np.ndarray, level: float = LEVEL) -> Estimate:
     """Mean of ``a - b`` over pairs, with a BCa bootstrap interval (:func:`scipy.stats.bootstrap`).
 
     Seeded and sized as every bootstrap here (:data:`BOOTSTRAP_SEED`,
@@ -166,7 +168,7 @@ def _ratio_of_mean_differences(m, b, r, axis=-1):
         return np.mean(m - b, axis=axis) / np.mean(r - b, axis=axis)
 
 
-def gap_recovered(method: np.ndarray, baseline: np.ndarray, reference: np.ndarray, level: float = 0.95) -> Estimate:
+def gap_recovered(method: np.ndarray, baseline: np.ndarray, reference: np.ndarray, level: float = LEVEL) -> Estimate:
     """(method - baseline) / (reference - baseline) of paired means, with a BCa bootstrap interval.
 
     For example (smpc - passive) / (ideal - passive): 0 is no better than passive, 1

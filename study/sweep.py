@@ -19,7 +19,7 @@ a worker) as it finishes, and a rerun skips finished ones recorded with the same
 configuration, so an interrupted sweep resumes.
 
 Variant names and driver names (a profile's name, or a profile file's stem) become
-file names, so they follow :data:`study.tasks.NAME_PATTERN`; a driver is passed to the
+file names, so they follow :data:`study.names.NAME_PATTERN`; a driver is passed to the
 scenario as a quoted TOML string, whatever characters its path holds.
 """
 
@@ -40,13 +40,11 @@ from study.subcommand import add_subcommand
 from study.executor import checked_scheduler, checked_workers, default_workers, run_all
 from study.figures import plot_sweep
 from study.outputs import output_folder
-from study.scenario import (NAME_FORM, NAME_PATTERN, apply_setting, load_scenario, scenario_labels, scenario_path,
+from study.scenario import (apply_setting, load_scenario, scenario_labels, scenario_path,
                             with_overrides)
-from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, checked_name, \
-    run_episode_task
+from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN, checked_name
+from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, run_episode_task
 
-MAX_SEED = 2**32 - 1
-"""Seeds are integers from 0 to this."""
 MAX_SEEDS = 10_000
 """The most seeds a grid may list or count."""
 MAX_EPISODES = 100_000

@@ -27,7 +27,8 @@ from sim import software_version
 from sim.files import write_json_atomically
 from study.episodes import run_scenario
 from study.errors import InputError
-from study.scenario import NAME_FORM, NAME_PATTERN, Scenario
+from study.names import checked_name
+from study.scenario import Scenario
 
 SUMMARY_COLUMNS = (
     "scenario", "controller", "seed", "vehicle", "mpg", "fuel_ml", "distance_m", "idle_s", "stops",
@@ -35,21 +36,6 @@ SUMMARY_COLUMNS = (
     "scenarios_median", "covered_probability_median", "route_mpg", "route_fuel_ml", "travel_time_s",
     "rms_tracking_error_mps2", "filtered_steps",
 )
-
-def checked_name(text: str, what: str) -> str:
-    """``text`` if it may be part of a file name, else an :class:`InputError` naming ``what``.
-
-    Parameters
-    ----------
-    text : str
-        The name (a label, a variant, a driver, a scenario's name).
-    what : str
-        The flag or key that gave it, for the message (``--label``).
-    """
-    if not isinstance(text, str) or not NAME_PATTERN.fullmatch(text):
-        raise InputError(f"{what}: expected {NAME_FORM}, got {str(text)[:80]!r}")
-    return text
-
 
 @dataclass(frozen=True)
 class EpisodeTask:
@@ -64,7 +50,7 @@ class EpisodeTask:
     name : str
         Names the episode in file names and the ``scenario`` column (a label such as
         ``heavy:paper-1``, or the scenario's own name). Parts separated by ``:`` each
-        follow :data:`study.scenario.NAME_PATTERN`.
+        follow :data:`study.names.NAME_PATTERN`.
     """
 
     scenario: Scenario

@@ -9,7 +9,7 @@ from assist.scenario_tree import (FULL_TREE_PATHS, MAX_HORIZON_STEPS, MAX_TREE_P
 from drivermodel.profile import ProfileError, load_profile
 from sim.validation import InvalidField
 from study.errors import InputError
-from study.scenario import check_seed
+from study.names import check_seed
 from study.subcommand import add_subcommand
 
 EXAMPLES = """examples:

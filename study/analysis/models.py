@@ -38,9 +38,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from study.statistics import LEVEL
+
 FIT_METHODS = (None, "lbfgs", "powell")
 """The optimisers tried in turn; ``None`` is statsmodels' default sequence."""
-LEVEL = 0.95
 COLLINEAR = "the fixed effects are collinear (rank-deficient design)"
 """Why a fit is undefined when its design matrix is rank deficient."""
 

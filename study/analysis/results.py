@@ -44,7 +44,7 @@ from study.analysis.models import contrast_model, order_model
 from study.analysis.runs import RUN_COLUMNS, StudyRuns
 from study.errors import InputError
 from study.lab.protocol import CONDITIONS
-from study.statistics import bootstrap_paired_difference, paired_difference
+from study.statistics import LEVEL, bootstrap_paired_difference, paired_difference
 
 DEFAULT_CONTRASTS = (("personalised", "passive"), ("paper-smpc", "passive"))
 CONTRAST_COLUMNS = ("contrast", "estimate_mpg", "ci_low", "ci_high", "method", "n_participants")
@@ -58,7 +58,6 @@ the range of the differences (docs/design.md §12.2)."""
 MIN_RUN_STEPS = 100
 """A complete experimental run with fewer recorded steps than this (50 s at the paper's
 0.5 s step) is flagged: its Q-hat and its mpg rest on too little driving."""
-LEVEL = 0.95
 
 CONTRAST_TABLE_COLUMNS = CONTRAST_COLUMNS + ("p_value", "n_excluded", "note", "condition_a", "condition_b",
                                              "formula")

@@ -19,7 +19,8 @@ from study.configfile import build, read_toml
 from study.errors import InputError
 from study.lab.planner import PlannerSpec, planner_scenario
 from study.lab.preview import PREVIEW_RANGE_S
-from study.scenario import NAME_FORM, NAME_PATTERN, load_scenario
+from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN
+from study.scenario import load_scenario
 
 CONDITIONS = ("none", "passive", "personalised", "paper-smpc")
 ADVICE_MODES = ("followable", "legacy")
@@ -45,7 +46,7 @@ class Block:
     Attributes
     ----------
     name : str
-        Part of the block's screenshot file names, so a name of :data:`study.scenario.NAME_PATTERN`
+        Part of the block's screenshot file names, so a name of :data:`study.names.NAME_PATTERN`
         (no separators or ``..`` can reach a path).
     condition : str
         One of :data:`CONDITIONS`.
@@ -73,7 +74,7 @@ class Block:
         require(isinstance(self.name, str) and NAME_PATTERN.fullmatch(self.name) is not None, "name", NAME_FORM,
                 self.name)
         require(self.condition in CONDITIONS, "condition", "one of " + ", ".join(CONDITIONS), self.condition)
-        require(self.seed >= 0, "seed", "an integer >= 0", self.seed)
+        require(0 <= self.seed <= MAX_SEED, "seed", f"an integer from 0 to {MAX_SEED}", self.seed)
         require(0 < self.duration_s <= MAX_BLOCK_S, "duration_s", f"a number in (0, {MAX_BLOCK_S:g}] (s)",
                 self.duration_s)
         require(0 <= self.distance_m <= MAX_BLOCK_DISTANCE_M, "distance_m",
