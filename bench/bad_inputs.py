@@ -44,7 +44,29 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from bad_input_cases import FOLDER, ROOT, Case, corpus, grid
+import bad_input_analysis
+import bad_input_files
+import bad_input_flags
+import bad_input_places
+import bad_input_reruns
+import bad_input_values
+from bad_input_kit import FOLDER, ROOT, Case, grid
+
+
+def corpus() -> list[Case]:
+    """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``.
+
+    Returns
+    -------
+    list of Case
+        The cases of ``sizes``, ``nonsense``, ``output``, ``json``, ``protocol``,
+        ``participant``, ``names``, ``toml``, ``tables``, ``flags``, ``resume``,
+        ``flag-syntax`` and ``analysis``, in that order.
+    """
+    values, places, files, flags = bad_input_values, bad_input_places, bad_input_files, bad_input_flags
+    return (values.sizes() + values.nonsense() + places.output() + files.json_profiles() + files.protocols()
+            + places.participants() + places.names() + files.tomls() + files.tables() + flags.flags()
+            + bad_input_reruns.reruns() + flags.flag_syntax() + bad_input_analysis.analysis())
 
 
 FIXTURES = {
