@@ -38,7 +38,7 @@ def run_prefix(participant: str = "P02", run: int = 3, older_layout: bool = Fals
 
 def step_log(steps: int = LAB_STEPS, block: str = "b", condition: str = "passive") -> str:
     """A step log with the recorder's columns: 5 m and 0.4 ml a step, errors of +-0.3 m/s^2."""
-    from study.lab.recorder import BEH_COLUMNS
+    from study.recording.columns import BEH_COLUMNS
     rows = []
     for i in range(steps):
         error = 0.3 * (-1) ** i
@@ -56,7 +56,7 @@ def step_log(steps: int = LAB_STEPS, block: str = "b", condition: str = "passive
 @lru_cache(maxsize=None)
 def _lab(older_layout: bool) -> tuple:
     from study.lab.protocol import load_protocol
-    from study.lab.recorder import EVENT_COLUMNS, FRAME_COLUMNS
+    from study.recording.columns import EVENT_COLUMNS, FRAME_COLUMNS
     protocol = load_protocol(None)
     files = {f"{LAB}/dataset_description.json": json.dumps({"Name": "case", "BIDSVersion": "1.9.0"}),
              f"{LAB}/participants.tsv": "participant_id\tgroup\n", f"{LAB}/README.md": "# case\n"}

@@ -45,14 +45,14 @@ from driverloop_data import resource  # noqa: E402
 from drivermodel.profile import load_profile  # noqa: E402
 from study.cli import main as driverloop  # noqa: E402
 from study.lab.protocol import load_protocol  # noqa: E402
-from study.lab.recorder import RUN_PATTERN  # noqa: E402
+from study.recording.bids import SIDECAR, find_runs  # noqa: E402
 
 DEFAULT_PROTOCOL = Path(str(resource("protocols/default.toml")))
 
 
 def run_sidecars(folder: Path) -> list[Path]:
     """The runs' sidecars below ``folder`` (not the root's ``task-ecodrive_beh.json`` data dictionary)."""
-    return sorted(p for p in folder.rglob("*_beh.json") if RUN_PATTERN.search(p.name))
+    return [run.sidecar for run in find_runs(folder) if run.name is not None and run.has(SIDECAR)]
 
 
 def sidecars(folder: Path) -> list[dict]:

@@ -33,7 +33,7 @@ from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
 from driverloop_data import resource
 from sim import software_version
-from sim.files import write_json_atomically
+from sim.files import FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UnreadableFile, read_bounded, write_json_atomically
 from sim.validation import InvalidField
 
 SCHEMA = "driverloop.profile/1"
@@ -130,14 +130,15 @@ def load_profile(name_or_path: str | os.PathLike) -> DriverProfile:
     """Read and validate a profile; raises :class:`ProfileError` with a one-line message."""
     path = profile_path(name_or_path)
     try:
-        with open(path, "rb") as handle:
-            data = handle.read(MAX_PROFILE_BYTES + 1)
-    except FileNotFoundError:
-        raise ProfileError(f"{path}: no such profile file") from None
-    except OSError as exc:
-        raise ProfileError(f"{path}: cannot read the profile ({exc.strerror or type(exc).__name__})") from None
-    if len(data) > MAX_PROFILE_BYTES:
-        raise ProfileError(f"{path}: larger than {MAX_PROFILE_BYTES // (1024 * 1024)} MiB, too large for a profile")
+        data = read_bounded(path, MAX_PROFILE_BYTES)
+    except UnreadableFile as exc:
+        if exc.problem == MISSING:
+            raise ProfileError(f"{path}: no such profile file") from None
+        if exc.problem == TOO_LARGE:
+            raise ProfileError(f"{path}: larger than {MAX_PROFILE_BYTES // (1024 * 1024)} MiB, "
+                               "too large for a profile") from None
+        reason = {FOLDER: "is a folder", NOT_REGULAR: "not a regular file"}.get(exc.problem, exc.detail)
+        raise ProfileError(f"{path}: cannot read the profile ({reason})") from None
     too_deep = ProfileError(f"{path}: lists or objects nested more than {MAX_PROFILE_DEPTH} deep, "
                             "too deep for a profile")
     try:

@@ -1,4 +1,4 @@
-"""Result files that a reader sees whole or not at all.
+"""Result files that a reader sees whole or not at all, and files read within bounds.
 
 Every result, sidecar and profile JSON file of driverloop is written through
 :func:`write_json_atomically`: the text goes to a temporary file in the same folder,
@@ -11,6 +11,7 @@ another lab account that can read the data can read its metadata too.
 import json
 import os
 import secrets
+import stat
 from pathlib import Path
 
 
@@ -48,3 +49,63 @@ def write_json_atomically(path: Path, document, indent: int | None = None, allow
     """
     text = json.dumps(document, indent=indent, allow_nan=allow_nan, default=str)
     write_text_atomically(path, text + "\n")
+
+
+MISSING, FOLDER, NOT_REGULAR, TOO_LARGE, UNREADABLE = "missing", "folder", "not regular", "too large", "unreadable"
+"""Why :func:`read_bounded` refused a file (:attr:`UnreadableFile.problem`)."""
+
+
+class UnreadableFile(Exception):
+    """A file :func:`read_bounded` refused, and why.
+
+    Parameters
+    ----------
+    problem : str
+        :data:`MISSING`, :data:`FOLDER`, :data:`NOT_REGULAR` (a device or a pipe),
+        :data:`TOO_LARGE` or :data:`UNREADABLE` (any other system error).
+    detail : str
+        The system's words for an unreadable file (``Permission denied``), else "".
+    """
+
+    def __init__(self, problem: str, detail: str = ""):
+        super().__init__(problem if not detail else f"{problem} ({detail})")
+        self.problem, self.detail = problem, detail
+
+
+def read_bounded(path: Path, max_bytes: int | None) -> bytes:
+    """The bytes of the regular file ``path``, of at most ``max_bytes`` (no bound if None).
+
+    Every hardened reader of driverloop (configuration, profiles, sidecars, dataset
+    files) reads through this one function, which each maps to its own one-line error.
+    A device or a pipe, which would never end or would wait for a writer for ever, is
+    refused before it is opened (and again once opened, should it have been swapped in
+    meanwhile); at most ``max_bytes + 1`` bytes are ever read.
+
+    Raises
+    ------
+    UnreadableFile
+        Naming the problem: missing, a folder, not a regular file, too large or unreadable.
+    """
+    try:
+        mode = os.stat(path).st_mode
+        if stat.S_ISDIR(mode):
+            raise UnreadableFile(FOLDER)
+        if not stat.S_ISREG(mode):
+            raise UnreadableFile(NOT_REGULAR)
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+        with open(fd, "rb") as handle:
+            mode = os.fstat(fd).st_mode
+            if stat.S_ISDIR(mode):
+                raise UnreadableFile(FOLDER)
+            if not stat.S_ISREG(mode):
+                raise UnreadableFile(NOT_REGULAR)
+            data = handle.read() if max_bytes is None else handle.read(max_bytes + 1)
+    except FileNotFoundError:
+        raise UnreadableFile(MISSING) from None
+    except IsADirectoryError:
+        raise UnreadableFile(FOLDER) from None
+    except OSError as exc:
+        raise UnreadableFile(UNREADABLE, exc.strerror or type(exc).__name__) from None
+    if max_bytes is not None and len(data) > max_bytes:
+        raise UnreadableFile(TOO_LARGE)
+    return data

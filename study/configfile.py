@@ -8,14 +8,13 @@ line naming the file and the dotted key. Numbers are never coerced from strings.
 
 import dataclasses
 import math
-import os
-import stat
 import tomllib
 import types
 import typing
 from pathlib import Path
 from typing import Any
 
+from sim.files import FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UNREADABLE, UnreadableFile, read_bounded
 from sim.validation import InvalidField
 from study.errors import InputError
 
@@ -26,38 +25,32 @@ MAX_TOML_BYTES = 4 * 2**20
 def read_toml(path: Path) -> dict:
     """The parsed TOML file, or an :class:`InputError` naming the file and the problem.
 
-    A file that starts with a UTF-8 byte-order mark is refused with that reason: TOML
-    readers (Python's ``tomllib`` among them) do not accept one, so such a file would work
-    here and fail elsewhere.
+    Read by :func:`sim.files.read_bounded` (regular files of at most
+    :data:`MAX_TOML_BYTES` only). A file that starts with a UTF-8 byte-order mark is
+    refused with that reason: TOML readers (Python's ``tomllib`` among them) do not accept
+    one, so such a file would work here and fail elsewhere.
     """
     try:
-        status = os.stat(path)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the file ({exc.strerror or type(exc).__name__})") from None
-    if not (stat.S_ISREG(status.st_mode) or stat.S_ISDIR(status.st_mode)):
-        raise InputError(f"{path}: not a regular file (a device or a pipe), expected a TOML file")
-    if status.st_size > MAX_TOML_BYTES:
-        raise InputError(f"{path}: more than {MAX_TOML_BYTES:,} bytes, expected a configuration file")
+        data = read_bounded(path, MAX_TOML_BYTES)
+    except UnreadableFile as exc:
+        raise InputError(f"{path}: {_REFUSED[exc.problem]}".format(detail=exc.detail)) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        raise InputError(f"{path}: starts with a byte-order mark; save it as UTF-8 without BOM")
     try:
-        with open(path, "rb") as handle:
-            if handle.read(3) == b"\xef\xbb\xbf":
-                raise InputError(f"{path}: starts with a byte-order mark; save it as UTF-8 without BOM")
-            handle.seek(0)
-            return tomllib.load(handle)
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise InputError(f"{path}: is a directory, expected a TOML file") from None
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML ({exc})") from None
     except UnicodeDecodeError:
         raise InputError(f"{path}: not a UTF-8 text file") from None
-    except PermissionError:
-        raise InputError(f"{path}: cannot read the file (permission denied)") from None
     except RecursionError:
         raise InputError(f"{path}: not a configuration file (arrays or tables nested too deeply)") from None
+
+
+_REFUSED = {MISSING: "no such file", FOLDER: "is a directory, expected a TOML file",
+            NOT_REGULAR: "not a regular file (a device or a pipe), expected a TOML file",
+            TOO_LARGE: f"more than {MAX_TOML_BYTES:,} bytes, expected a configuration file",
+            UNREADABLE: "cannot read the file ({detail})"}
+"""What :func:`read_toml` says of a file :func:`sim.files.read_bounded` refused."""
 
 
 def build(cls: type, data: Any, source: str, key: str = "") -> Any:

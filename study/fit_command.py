@@ -12,7 +12,7 @@ from drivermodel.fitting import MAX_BINS, fit_profile
 from drivermodel.profile import MAX_DRIVER_ID_CHARS, ProfileError, load_profile, save_profile
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.validation import InvalidField
-from study.error_logs import input_files, read_runs
+from study.recording.error_logs import input_files, read_runs
 from study.errors import InputError
 from study.outputs import output_file
 from study.subcommand import add_subcommand

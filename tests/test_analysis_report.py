@@ -20,7 +20,7 @@ from study.analysis.checks import all_checks, flags, weaknesses
 from study.analysis.report import build_report
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis
 from study.analysis.runs import RUN_COLUMNS, RunModels, StudyRuns
-from study.lab.protocol import williams_order
+from study.recording.protocol import williams_order
 from study.statistics import bootstrap_paired_difference, paired_difference
 
 BLOCKS = (("passive", "passive"), ("personalised", "personalised"), ("paper-profile", "paper-smpc"))

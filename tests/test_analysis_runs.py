@@ -18,8 +18,11 @@ from hypothesis import strategies as st
 
 from study.analysis.runs import RUN_COLUMNS, q_max_row_change, read_study
 from study.errors import InputError
-from study.lab.protocol import load_protocol, williams_order
-from study.lab.recorder import BEH_COLUMNS, RunRecorder, run_folder, session_folder
+from study.lab.protocol import load_protocol
+from study.recording.protocol import williams_order
+from study.recording.bids import run_folder, session_folder
+from study.recording.columns import BEH_COLUMNS
+from study.recording.recorder import RunRecorder
 
 METRES_PER_MILE, ML_PER_US_GALLON = 1609.344, 3785.41
 STEP_M, STEP_FUEL_ML = 5.0, 0.4

@@ -26,7 +26,7 @@ from study.lab.cue import CUES
 from study.lab.inputs import KeyboardInput
 from study.lab.learning import BlockLearning
 from study.lab.planner import DriverModelInUse
-from study.lab.recorder import BEH_COLUMNS
+from study.recording.columns import BEH_COLUMNS
 from study.scenario import load_scenario
 
 PROTOCOL = ('counterbalance = "fixed"\n'

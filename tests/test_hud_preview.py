@@ -7,7 +7,8 @@ from hypothesis import given, settings, strategies as st
 from sim.messages import Plan
 from sim.validation import InvalidField
 from study.lab.cue import CUE_BAND_MPS2, Cue, legacy_cue
-from study.lab.preview import MIN_HALF_BAND_MPS, PREVIEW_RANGE_S, Preview, advice_preview
+from study.lab.preview import MIN_HALF_BAND_MPS, Preview, advice_preview
+from study.recording.protocol import PREVIEW_RANGE_S
 
 TIMES_S = 10.0 + 0.5 * np.arange(9)  # a plan made at t = 10 s over a 4 s horizon
 SPEEDS_MPS = np.array([10.0, 11.0, 12.5, 13.0, 12.0, 11.0, 10.5, 10.0, 9.8])

@@ -25,8 +25,10 @@ from study.lab import session as lab_session
 from study.lab.hud import Hud
 from study.lab.live import BlockDrive, LiveSettings
 from study.lab.inputs import Pedals
-from study.lab.protocol import Block, load_protocol
-from study.lab.recorder import BEH_COLUMNS, FRAME_COLUMNS, RunRecorder
+from study.lab.protocol import load_protocol
+from study.recording.protocol import Block
+from study.recording.columns import BEH_COLUMNS, FRAME_COLUMNS
+from study.recording.recorder import RunRecorder
 from study.scenario import load_scenario, with_overrides
 
 SIDECAR_FIELDS = ("participant", "session", "run", "block", "condition", "group", "protocol", "seed", "scenario",

@@ -11,8 +11,11 @@ from pathlib import Path
 import pytest
 
 from study.cli import main
-from study.lab.dataset import record_participant
-from study.lab.recorder import RunRecorder, probe_run, recover, run_folder, session_folder
+from study.recording.dataset import record_participant
+from study.recording.bids import run_folder, session_folder
+from study.recording.files import probe_run
+from study.recording.recorder import RunRecorder
+from study.recording.recover import recover
 
 
 def test_recover_skips_a_run_whose_recorder_in_this_process_is_still_open(tmp_path):

@@ -34,7 +34,8 @@ from sim.files import write_json_atomically
 from study.analysis.results import CONTRAST_COLUMNS, CONTRAST_METHODS, MIN_BOOTSTRAP_PARTICIPANTS, MIN_RUN_STEPS
 from study.analysis.runs import RUN_COLUMNS
 from study.cli import main
-from study.lab.protocol import load_protocol, participant_number
+from study.lab.protocol import load_protocol
+from study.recording.protocol import participant_number
 
 PARTICIPANTS = tuple(f"P{i:02d}" for i in range(1, 7))
 DURATION_S = 30

@@ -43,7 +43,7 @@ from scipy import stats
 from study.analysis.models import contrast_model, order_model
 from study.analysis.runs import RUN_COLUMNS, StudyRuns
 from study.errors import InputError
-from study.lab.protocol import CONDITIONS
+from study.recording.protocol import CONDITIONS
 from study.statistics import LEVEL, bootstrap_paired_difference, paired_difference
 
 DEFAULT_CONTRASTS = (("personalised", "passive"), ("paper-smpc", "passive"))

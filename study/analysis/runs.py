@@ -37,7 +37,6 @@ import csv
 import io
 import json
 import math
-import os
 import re
 from collections import Counter
 from dataclasses import dataclass
@@ -51,9 +50,10 @@ from drivermodel.fitting import MAX_BINS
 from study.configfile import build, read_toml
 from study.errors import InputError
 from driverloop_data import resource
-from study.lab.dataset import NOT_APPLICABLE, PARTICIPANTS_FILE, missing_dataset_files, read_participants
-from study.lab.protocol import Protocol
-from study.lab.recorder import MAX_SIDECAR_BYTES, _read_sidecar, probe_run
+from study.recording.bids import RUN_FILE_FORM, SIDECAR, RunName, find_runs
+from study.recording.dataset import NOT_APPLICABLE, PARTICIPANTS_FILE, missing_dataset_files, read_participants
+from study.recording.files import MAX_SIDECAR_BYTES, MAX_TABLE_BYTES, probe_run, read_sidecar
+from study.recording.protocol import Protocol
 
 RUN_COLUMNS = (
     "participant", "session", "run", "block", "condition", "group", "position", "practice", "scenario", "seed",
@@ -84,13 +84,10 @@ EXTRA_COLUMNS = ("results_source",)
 """After :data:`RUN_COLUMNS`: where ``distance_m``, ``fuel_ml`` and ``mpg`` come from
 (``sidecar``, ``beh.tsv`` for a run closed without results, or NaN when neither has them)."""
 STATUSES = ("complete", "aborted", "running")
-MAX_TABLE_BYTES = 64 * 2**20
-"""The largest step log read (64 MiB: over 200 hours of steps at the paper's 0.5 s)."""
 STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
 """The step log's columns read; each is a number or ``n/a`` on every row."""
 OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
 """Read when present (older step logs lack ``saturated``)."""
-RUN_NAME = re.compile(r"sub-([A-Za-z0-9]+)_ses-([0-9]+)_task-[A-Za-z0-9]+_run-([0-9]+)_beh\.(json|tsv)")
 DEFAULT_PROTOCOL = "default"
 """The ``protocol_source`` of a session run with the shipped protocol."""
 SHIPPED_PROTOCOL = "protocols/default.toml"
@@ -132,7 +129,7 @@ class StudyRuns:
         protocol that is gone ...).
     protocol_groups : int or None
         How many counterbalancing groups the protocol every run names has
-        (:meth:`study.lab.protocol.Protocol.groups`: 1 for a fixed order); None when the
+        (:meth:`study.recording.protocol.Protocol.groups`: 1 for a fixed order); None when the
         runs name different protocols, or their protocol is gone or does not read (a
         warning says which).
     """
@@ -198,39 +195,26 @@ def read_study(root: Path) -> StudyRuns:
 
 # -- finding the runs ------------------------------------------------------------------
 def _find_runs(root: Path) -> list[Path]:
-    """The sidecars below ``sub-*/ses-*/`` (any depth, symlinked folders not followed);
+    """The sidecars of the runs below ``sub-*/ses-*/`` (:func:`study.recording.bids.find_runs`);
     InputError for a step log without its sidecar."""
-    sidecars = []
-    for session in sorted(p for p in root.glob("sub-*/ses-*") if p.is_dir()):
-        for folder, subfolders, files in os.walk(session, onerror=_unreadable):
-            subfolders.sort()
-            for name in sorted(files):
-                if name.endswith("_beh.tsv") and "_task-" in name and "_run-" in name:
-                    sidecar = Path(folder) / (name[: -len("_beh.tsv")] + "_beh.json")
-                    if not (sidecar.exists() or sidecar.is_symlink()):
-                        raise InputError(f"{Path(folder) / name}: the run's sidecar is missing (expected "
-                                         f"{sidecar.name} beside it)")
-            names = set(files) | set(subfolders)  # a sidecar that is a folder is refused when read
-            sidecars.extend(Path(folder) / n for n in sorted(names)
-                            if n.endswith("_beh.json") and "_task-" in n and "_run-" in n)
-    return sidecars
-
-
-def _unreadable(exc: OSError) -> None:
-    raise InputError(f"{exc.filename}: cannot be read ({exc.strerror or exc}); its runs would be missed")
+    runs = find_runs(root)
+    for run in runs:
+        if not run.has(SIDECAR):
+            raise InputError(f"{run.step_log}: the run's sidecar is missing (expected {run.sidecar.name} beside it)")
+    return [run.sidecar for run in runs]
 
 
 def _entities(path: Path) -> tuple[str, int, int]:
     """(participant, session, run) from a run's file name, which must agree with its folders."""
-    match = RUN_NAME.fullmatch(path.name)
-    if match is None:
-        raise InputError(f"{path}: not a run's file name (expected sub-<label>_ses-<number>_task-<name>_"
-                         "run-<number>_beh.json)")
-    participant, session, run = match[1], int(match[2]), int(match[3])
+    parsed = RunName.parse(path.name)
+    if parsed is None or parsed[1] != SIDECAR:
+        raise InputError(f"{path}: not a run's file name (expected {RUN_FILE_FORM})")
+    name = parsed[0]
     folders = [p.name for p in path.parents]
-    if f"sub-{participant}" not in folders or not any(re.fullmatch(r"ses-0*" + str(session), f) for f in folders):
-        raise InputError(f"{path}: the file name's sub-{participant} ses-{session} is not its folders'")
-    return participant, session, run
+    if f"sub-{name.participant}" not in folders or not any(re.fullmatch(r"ses-0*" + str(name.session), f)
+                                                            for f in folders):
+        raise InputError(f"{path}: the file name's sub-{name.participant} ses-{name.session} is not its folders'")
+    return name.participant, name.session, name.run
 
 
 # -- one run ---------------------------------------------------------------------------
@@ -283,13 +267,13 @@ def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
 
 
 def _sidecar(path: Path) -> dict:
-    return _read_sidecar(path, MAX_SIDECAR_BYTES)
+    return read_sidecar(path, MAX_SIDECAR_BYTES)
 
 
 def _read_running(path: Path, table: Path) -> tuple[str, dict, pd.DataFrame]:
     """A run whose sidecar said running: ``live`` while its recorder holds the lock, else
     ``interrupted`` (or ``closed`` if it closed meanwhile), read under a shared lock
-    (:func:`study.lab.recorder.probe_run`)."""
+    (:func:`study.recording.files.probe_run`)."""
     with probe_run(path, exclusive=False, max_bytes=MAX_SIDECAR_BYTES) as (state, sidecar):
         return state, sidecar, _read_steps(table, running=state != "closed")
 

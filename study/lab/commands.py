@@ -16,8 +16,10 @@ from study.lab.calibration import DEFAULT_FILE, CalibrationError, calibrate_from
 from study.lab.hud import Hud
 from study.lab.live import LiveSettings
 from study.lab.participants import MAX_ERROR_SCALE
-from study.lab.protocol import ADVICE_MODES, MAX_BLOCK_S, load_protocol, participant_number, session_label
-from study.lab.recorder import recover
+from study.lab.protocol import load_protocol
+from study.recording.bids import session_label
+from study.recording.protocol import ADVICE_MODES, MAX_BLOCK_S, participant_number
+from study.recording.recover import recover
 from study.lab.session import SessionOptions, calibrated_joystick, run_session
 
 SESSION_EXAMPLES = """examples:

@@ -42,8 +42,8 @@ from study.lab.hud import Hud, HudState
 from study.lab.inputs import FrameInput, InputSource, applied_control
 from study.lab.learning import BlockLearning
 from study.lab.planner import PlannerProcess, PlannerSpec
-from study.lab.protocol import Block
-from study.lab.recorder import RunRecorder
+from study.recording.protocol import Block
+from study.recording.recorder import RunRecorder
 
 
 @dataclass(frozen=True)

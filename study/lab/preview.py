@@ -18,11 +18,8 @@ import numpy as np
 from sim.messages import Plan
 from sim.params import KMH_PER_MPS
 from sim.validation import require
+from study.recording.protocol import PREVIEW_RANGE_S
 
-PREVIEW_RANGE_S = (1.5, 3.0)
-"""How far ahead the followable advice may look: past the ~1.2 s where preview stops
-helping a tracker, short enough that the plan's speed there still follows from what the
-driver does now."""
 DEFAULT_PREVIEW_S = 2.0
 MIN_HALF_BAND_KMH = 3.0
 """The band's floor, either side of the advised speed. The readout resolves 1 km/h (each

@@ -10,7 +10,7 @@ response, fits the participant's own bins at the end of a completed practice blo
 response) and gates the personalised SMPC between the population's model and theirs.
 At the end the participant's profile, fitted on the bins the learner ended on from this
 session's advised experimental blocks, is written beside the runs (in the session's
-``beh/`` folder, :func:`study.lab.recorder.run_folder`) with the response.
+``beh/`` folder, :func:`study.recording.bids.run_folder`) with the response.
 """
 
 import math
@@ -31,14 +31,15 @@ from drivermodel.synthetic import MarkovDriver
 from sim import software_version
 from study.errors import InputError, Terminated
 from study.lab.calibration import load_calibrations
-from study.lab.dataset import record_participant
+from study.recording.dataset import record_participant
 from study.lab.hud import Hud
 from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import PARTICIPANT_KINDS, make_participant
 from study.lab.planner import PlannerProcess
-from study.lab.protocol import Protocol, participant_number
-from study.lab.recorder import RunRecorder, next_run_number, run_folder, session_folder
+from study.recording.protocol import Protocol, participant_number
+from study.recording.bids import profile_stem, run_folder, session_folder
+from study.recording.recorder import RunRecorder, next_run_number
 from study.scenario import load_scenario, with_overrides
 
 
@@ -131,7 +132,7 @@ def run_session(options: SessionOptions) -> SessionResult:
     process and propagates.
 
     Before the first run is opened the participant is listed in the root's BIDS dataset
-    files (:func:`study.lab.dataset.record_participant`), so that a session that ends
+    files (:func:`study.recording.dataset.record_participant`), so that a session that ends
     early is listed too. Each run's sidecar records its ``position`` in the session (0
     for the practice block, then 1, 2, ... in the order driven) and whether it is the
     ``practice``.
@@ -363,7 +364,7 @@ def _write_profile(folder: Path, options: SessionOptions, population, strength: 
     profile = fit_profile([b for b, _ in fitted], bins, prior, options.participant, [source for _, source in fitted])
     profile = replace(profile, extra={**profile.extra, "response_model": learner.response_model.to_json(),
                                       "bins_source": learner.bins_source, "advice": options.live.advice})
-    base = folder / f"sub-{options.participant}_ses-{options.session}_profile"
+    base = folder / profile_stem(options.participant, options.session)
     path, k = Path(f"{base}.json"), 2
     while path.exists() or (folder.parent / path.name).exists():
         path, k = Path(f"{base}-{k}.json"), k + 1

@@ -1,6 +1,6 @@
-"""The BIDS dataset files at a recordings root (docs/design.md §12.4).
+"""The BIDS dataset files at a recordings root (docs/recording.md §5).
 
-``driverloop session`` records runs in ``sub-<id>/ses-<n>/beh/`` (:mod:`study.lab.recorder`);
+``driverloop session`` records runs in ``sub-<id>/ses-<n>/beh/`` (:mod:`study.recording.recorder`);
 at the start of every session, before its first run is opened, :func:`record_participant`
 creates or updates the files that make the root a BIDS dataset:
 
@@ -15,8 +15,8 @@ creates or updates the files that make the root a BIDS dataset:
   no names, only the label.
 * ``participants.json``: the columns' descriptions.
 * ``task-ecodrive_beh.json`` and ``task-ecodrive_events.json``: the data dictionaries
-  of the runs' step logs and events (:data:`study.lab.recorder.BEH_COLUMN_DESCRIPTIONS`,
-  :data:`~study.lab.recorder.EVENT_COLUMN_DESCRIPTIONS`), the first with the task's
+  of the runs' step logs and events (:data:`study.recording.columns.BEH_COLUMN_DESCRIPTIONS`,
+  :data:`~study.recording.columns.EVENT_COLUMN_DESCRIPTIONS`), the first with the task's
   ``TaskName`` and ``TaskDescription``, which BIDS's inheritance applies to every run
   (a run's sidecar has the last word). Like ``participants.json``, a key a researcher
   edited is kept and only missing ones are added.
@@ -41,9 +41,9 @@ from pathlib import Path
 
 from sim.files import write_json_atomically, write_text_atomically
 from study.errors import InputError
-from study.lab.protocol import participant_label
-from study.lab.recorder import (BEH_COLUMN_DESCRIPTIONS, EVENT_COLUMN_DESCRIPTIONS, TASK, read_json_object,
-                                 read_text)
+from study.recording.bids import TASK, participant_label
+from study.recording.columns import BEH_COLUMN_DESCRIPTIONS, EVENT_COLUMN_DESCRIPTIONS
+from study.recording.files import read_json_object, read_text
 
 DATASET_NAME = "driverloop eco-driving lab recordings"
 BIDS_VERSION = "1.9.0"
@@ -209,7 +209,7 @@ def _read_text(path: Path, what: str, consequence: str = RECORDED_NOTHING,
                max_bytes: int | None = None) -> str | None:
     """``path``'s text (a byte-order mark dropped), None if it does not exist; InputError
     naming it if it is not a regular file (a pipe would hang the session, holding the
-    lock) or cannot be read (:func:`study.lab.recorder.read_text`)."""
+    lock) or cannot be read (:func:`study.recording.files.read_text`)."""
     return read_text(path, what, consequence, max_bytes, encoding="utf-8-sig")
 
 

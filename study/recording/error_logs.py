@@ -2,8 +2,8 @@
 
 A file holds one row per control step with a column ``error_mps2`` (continuous) or
 ``error_bin``, and optionally ``run``; transitions never cross runs. A folder is searched
-for the lab recorder's ``*_beh.tsv`` files, each one run. A missing value breaks a run
-in two (no transition is counted across it). Every other value must be a finite number
+for the lab recorder's ``*_beh.tsv`` files, each one run (found by
+:func:`study.recording.bids.find_runs`). A missing value breaks a run in two (no transition is counted across it). Every other value must be a finite number
 (``error_mps2``) or a bin index, an integer from 0 to :data:`~drivermodel.fitting.MAX_BINS` - 1
 (``error_bin``); the first one that is not is named with its file, column and row.
 """
@@ -16,6 +16,7 @@ import pandas as pd
 
 from drivermodel.fitting import MAX_BINS
 from study.errors import InputError
+from study.recording.bids import STEP_LOG, find_runs
 
 SUFFIXES = (".tsv", ".csv", ".parquet")
 
@@ -38,7 +39,7 @@ def input_files(paths: list[str]) -> list[Path]:
     for text in paths:
         path = Path(text)
         if path.is_dir():
-            found = sorted(path.rglob("*_beh.tsv"))
+            found = [run.step_log for run in find_runs(path) if run.name is not None and run.has(STEP_LOG)]
             if not found:
                 raise InputError(f"{path}: a folder with no *_beh.tsv session files")
             files += found

@@ -1,0 +1,168 @@
+"""A session protocol's structure: a practice block and counterbalanced experimental blocks.
+
+Each block has a condition: ``none`` (no advice), ``passive`` (advice that ignores the
+driver's errors), ``personalised`` (SMPC with the participant's chain, learned online
+from the population prior), or ``paper-smpc`` (SMPC with the paper's chain). The order
+of the experimental blocks follows a balanced Latin square (Williams design) indexed by
+the participant's number, so that every block appears in every position and follows
+every other block equally often across participants.
+
+Only the structure lives here, which the recorder and the analysis both need; loading a
+protocol from TOML and checking it against scenarios and the planner is
+:mod:`study.lab.protocol`'s.
+"""
+
+import re
+from dataclasses import dataclass
+
+from sim.validation import require
+from study.errors import InputError
+from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN
+from study.recording.bids import participant_label
+
+CONDITIONS = ("none", "passive", "personalised", "paper-smpc")
+ADVICE_MODES = ("followable", "legacy")
+"""How advice is shown (docs/design.md §11.5): ``followable`` shows the plan's speed
+``preview_s`` ahead with its band and a cue with hysteresis, and the session learns the
+participant's own bins and response; ``legacy`` shows the speed after one control step
+(Eq. 1) and the cue of applied against advised control, on the population's bins."""
+
+MAX_BLOCK_S = 3600.0
+"""The longest block (s): an hour of driving, longer than any session a participant can give."""
+MAX_BLOCK_DISTANCE_M = 200_000.0
+"""The longest block by distance (m): more than an hour at the vehicle's top speed."""
+PREVIEW_RANGE_S = (1.5, 3.0)
+"""How far ahead the followable advice may look: past the ~1.2 s where preview stops
+helping a tracker, short enough that the plan's speed there still follows from what the
+driver does now."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """One block of driving.
+
+    Attributes
+    ----------
+    name : str
+        Part of the block's screenshot file names, so a name of :data:`study.names.NAME_PATTERN`
+        (no separators or ``..`` can reach a path).
+    condition : str
+        One of :data:`CONDITIONS`.
+    scenario : str
+        Road, lights and vehicle: a shipped scenario name or file.
+    seed : int
+        The lights' seed; blocks with the same seed meet the same lights.
+    duration_s : float
+        The block ends after this long ...
+    distance_m : float
+        ... or once this far is driven (0: duration only).
+    instructions : str
+        Shown before the block.
+    """
+
+    name: str = "block"
+    condition: str = "passive"
+    scenario: str = "paper-1"
+    seed: int = 1
+    duration_s: float = 300.0
+    distance_m: float = 0.0
+    instructions: str = ""
+
+    def __post_init__(self):
+        require(isinstance(self.name, str) and NAME_PATTERN.fullmatch(self.name) is not None, "name", NAME_FORM,
+                self.name)
+        require(self.condition in CONDITIONS, "condition", "one of " + ", ".join(CONDITIONS), self.condition)
+        require(0 <= self.seed <= MAX_SEED, "seed", f"an integer from 0 to {MAX_SEED}", self.seed)
+        require(0 < self.duration_s <= MAX_BLOCK_S, "duration_s", f"a number in (0, {MAX_BLOCK_S:g}] (s)",
+                self.duration_s)
+        require(0 <= self.distance_m <= MAX_BLOCK_DISTANCE_M, "distance_m",
+                f"a number in [0, {MAX_BLOCK_DISTANCE_M:g}] (m)", self.distance_m)
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A whole session.
+
+    Attributes
+    ----------
+    name, description : str
+    practice : Block
+        Driven first, always.
+    blocks : tuple of Block
+        The experimental blocks, counterbalanced.
+    counterbalance : str
+        ``latin`` (balanced Latin square by participant number) or ``fixed``.
+    population_profile : str
+        The prior of personalisation (shipped name or file).
+    prior_strength : float
+        Its pseudo-observations per row.
+    lead_vehicle_gap_m : float
+        A simulated car starts this far ahead (0: drive alone).
+    advice : str
+        One of :data:`ADVICE_MODES` (``driverloop session --advice`` overrides it).
+    preview_s : float
+        How far ahead the followable advice previews the plan's speed (s), within
+        :data:`PREVIEW_RANGE_S` and the planner's horizon.
+    planner_settings : tuple of str
+        ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
+        plans with the 16 most probable paths (a fixed tree size keeps the solve time
+        steady, which a real-time session needs) and caps the advice by the safe
+        car-following rule, with a safe speed that allows for a person's 1 s reaction, and
+        penalises changes of the advice (c5 = 1, measured: docs/design.md §11.5).
+    """
+
+    name: str = "protocol"
+    description: str = ""
+    practice: Block = Block(name="practice", duration_s=60.0)
+    blocks: tuple[Block, ...] = ()
+    counterbalance: str = "latin"
+    population_profile: str = "paper-scenario-1"
+    prior_strength: float = 10.0
+    lead_vehicle_gap_m: float = 40.0
+    advice: str = "followable"
+    preview_s: float = 2.0
+    planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
+                                         "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
+                                         "controller.mpc.weights.advice_change=1.0")
+
+    def __post_init__(self):
+        require(len(self.blocks) >= 1, "blocks", "at least one experimental block")
+        require(self.counterbalance in ("latin", "fixed"), "counterbalance", "latin or fixed", self.counterbalance)
+        require(self.prior_strength >= 0, "prior_strength", "a number >= 0", self.prior_strength)
+        require(self.lead_vehicle_gap_m >= 0, "lead_vehicle_gap_m", "a number >= 0", self.lead_vehicle_gap_m)
+        require(self.advice in ADVICE_MODES, "advice", " or ".join(ADVICE_MODES), self.advice)
+        low_s, high_s = PREVIEW_RANGE_S
+        require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
+                self.preview_s)
+
+    def groups(self) -> int:
+        """How many different orders the counterbalancing uses."""
+        n = len(self.blocks)
+        return 1 if self.counterbalance == "fixed" else (n if n % 2 == 0 else 2 * n)
+
+    def order_for(self, participant_number: int) -> tuple[int, tuple[Block, ...]]:
+        """The counterbalancing group and the blocks in the order this participant drives them."""
+        if self.counterbalance == "fixed":
+            return 0, self.blocks
+        group = participant_number % self.groups()
+        return group, tuple(self.blocks[i] for i in williams_order(len(self.blocks), group))
+
+
+def williams_order(n: int, row: int) -> list[int]:
+    """Row ``row`` of a balanced Latin square of ``n`` treatments (Williams, 1949).
+
+    For even ``n`` the ``n`` rows balance first-order carry-over; for odd ``n`` the second
+    ``n`` rows are the first ``n`` reversed.
+    """
+    base = [0] + [(i + 1) // 2 if i % 2 == 1 else n - i // 2 for i in range(1, n)]
+    order = [(b + row) % n for b in base]
+    return order[::-1] if n % 2 == 1 and (row // n) % 2 == 1 else order
+
+
+def participant_number(participant: str) -> int:
+    """The number in a participant id (``P07`` is 7), which picks the counterbalancing group."""
+    digits = re.findall(r"[0-9]+", participant_label(participant))
+    if not digits:
+        raise InputError(f"--participant {participant!r}: expected an id with a number (e.g. P07), "
+                         "which picks the block order")
+    return int(digits[-1])

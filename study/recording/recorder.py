@@ -1,0 +1,119 @@
+"""Crash-safe recording of one run of a lab session (docs/recording.md §4).
+
+:class:`RunRecorder` writes a run's four files (named by :class:`study.recording.bids.RunName`,
+with the columns of :mod:`study.recording.columns`). Rows are flushed as they are written
+and fsynced at least every :data:`SYNC_EVERY_S`, so a crash loses at most the last
+moment; files are created exclusively, so nothing is ever overwritten: a new run takes
+the next run number (:func:`next_run_number`). The recorder holds an exclusive
+``flock`` on the run's step log from before its sidecar first says ``running`` until
+after it says ``complete`` or ``aborted``; the sidecar names the recording process
+(``recorder_pid``, ``recorder_host``).
+"""
+
+import fcntl
+import os
+import socket
+import time
+from pathlib import Path
+
+from study.recording.bids import EVENTS, FRAMES, SIDECAR, STEP_LOG, RunName, find_runs
+from study.recording.columns import BEH_COLUMNS, EVENT_COLUMNS, FRAME_COLUMNS
+from study.recording.files import write_sidecar
+
+SYNC_EVERY_S = 0.5
+"""The longest a written row waits for an fsync (s)."""
+
+
+def next_run_number(folder: Path) -> int:
+    """One more than the highest run recorded in ``folder`` or below it (runs are never
+    overwritten): given the session folder, runs of the older layout beside ``beh/`` count,
+    and so does a step log whose sidecar is missing."""
+    return max((run.name.run for run in find_runs(folder) if run.name is not None), default=0) + 1
+
+
+class RunRecorder:
+    """Writes one run (block) of a session.
+
+    Parameters
+    ----------
+    folder : Path
+        The session's run folder ``sub-<id>/ses-<n>/beh`` (:func:`run_folder`); created if missing.
+    participant : str
+    session, run : int
+    sidecar : dict
+        What the sidecar records besides status and counts (condition, seed, device ...).
+    """
+
+    def __init__(self, folder: Path, participant: str, session: int, run: int, sidecar: dict):
+        folder.mkdir(parents=True, exist_ok=True)
+        self.name = RunName(participant, session, run)
+        self.prefix = folder / self.name.stem
+        self.sidecar_path = folder / self.name.file(SIDECAR)
+        if self.sidecar_path.exists():
+            raise FileExistsError(f"{self.sidecar_path} exists: a run is never overwritten")
+        self._files = {}
+        for kind, columns in ((STEP_LOG, BEH_COLUMNS), (FRAMES, FRAME_COLUMNS), (EVENTS, EVENT_COLUMNS)):
+            handle = open(folder / self.name.file(kind), "x", encoding="utf-8")  # exclusive: never overwrite
+            handle.write("\t".join(columns) + "\n")
+            self._files[kind] = (handle, columns)
+        # held until close(), and by the OS only as long as this process lives: recover() reads it as "live"
+        fcntl.flock(self._files[STEP_LOG][0].fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        self.sidecar = {"participant": participant, "session": session, "run": run, "status": "running",
+                        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "recorder_pid": os.getpid(),
+                        "recorder_host": socket.gethostname(), **sidecar}
+        write_sidecar(self.sidecar_path, self.sidecar)
+        self._last_sync = time.monotonic()
+        self.rows = 0
+
+    def beh(self, row: dict) -> None:
+        self._write(STEP_LOG, row)
+        self.rows += 1
+
+    def frame(self, row: dict) -> None:
+        self._write(FRAMES, row)
+
+    def event(self, onset: float, trial_type: str, detail: str = "", duration: float = 0.0) -> None:
+        self._write(EVENTS, {"onset": onset, "duration": duration, "trial_type": trial_type, "detail": detail})
+
+    def _write(self, kind: str, row: dict) -> None:
+        handle, columns = self._files[kind]
+        handle.write("\t".join(cell(row.get(c)) for c in columns) + "\n")
+        handle.flush()
+        now = time.monotonic()
+        if now - self._last_sync >= SYNC_EVERY_S:
+            self.sync()
+            self._last_sync = now
+
+    def sync(self) -> None:
+        for handle, _ in self._files.values():
+            handle.flush()
+            os.fsync(handle.fileno())
+
+    def update_sidecar(self, **fields) -> None:
+        self.sidecar.update(fields)
+        write_sidecar(self.sidecar_path, self.sidecar)
+
+    def close(self, status: str = "complete", **fields) -> None:
+        """Finish the run: sync everything and mark the sidecar ``complete`` (or ``aborted``).
+
+        The sidecar is written before the files (and with them the run's lock) are
+        released, so that no :func:`recover` ever sees a finished run as interrupted.
+        """
+        self.sync()
+        try:
+            self.update_sidecar(status=status, ended=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=self.rows,
+                                **fields)
+        finally:
+            for handle, _ in self._files.values():
+                handle.close()
+
+
+def cell(value) -> str:
+    """A value as a TSV cell: ``n/a`` for None and NaN, ``1``/``0`` for booleans, 6 significant digits."""
+    if value is None:
+        return "n/a"
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, float):
+        return "n/a" if value != value else f"{value:.6g}"
+    return str(value).replace("\t", " ").replace("\n", " ")
