@@ -43,7 +43,7 @@ sys.path.insert(0, str(HERE))
 import population as pop  # noqa: E402
 from session import json_file  # noqa: E402
 from study.errors import InputError  # noqa: E402
-from study.lab.commands import SCALED_PARTICIPANTS, error_scales  # noqa: E402
+from study.lab.session import SCALED_PARTICIPANTS, error_scales  # noqa: E402
 from study.lab.protocol import load_protocol  # noqa: E402
 
 DRIVERLOOP = [sys.executable, "-m", "study.cli"]

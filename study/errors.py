@@ -33,3 +33,8 @@ def end_on_signals() -> None:
     """Make SIGTERM and SIGHUP end this process as cleanly as Ctrl-C (SIGINT) does."""
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, raise_terminated)
+
+
+def shown(value: str) -> str:
+    """A flag's value as a message quotes it: on one line, and cut short if long."""
+    return repr(value if len(value) <= 40 else value[:40] + "...")

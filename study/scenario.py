@@ -8,7 +8,6 @@ one-to-one onto :class:`Scenario` and its nested dataclasses (see
 
 import hashlib
 import math
-import re
 import tomllib
 from collections.abc import Sequence
 from contextlib import contextmanager

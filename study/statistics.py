@@ -219,3 +219,28 @@ def gap_recovered(method: np.ndarray, baseline: np.ndarray, reference: np.ndarra
     if not (np.isfinite(low) and np.isfinite(high)):
         return _undefined(n, "the BCa interval is not finite", value)
     return Estimate(value, low, high, n)
+
+
+def verdict(d: Estimate) -> str:
+    """``higher``, ``lower``, ``not significant``, ``equal on every seed`` or why there is none."""
+    if not d.has_value:
+        return f"undefined ({d.undefined})"
+    if not d.has_interval:
+        return f"no interval ({d.undefined})"
+    if d.low == d.high == d.value == 0:
+        return "equal on every seed"
+    if d.low > 0:
+        return "higher"
+    if d.high < 0:
+        return "lower"
+    return "not significant"
+
+
+def ranked(means: dict[str, float], digits: int = 2) -> str:
+    """``a (x) > b (y) = c (y)``: by decreasing value, ``=`` where equal to the digits shown."""
+    order = sorted(means, key=lambda c: -means[c])
+    text = f"{order[0]} ({means[order[0]]:.{digits}f})"
+    for previous, c in zip(order, order[1:]):
+        same = f"{means[previous]:.{digits}f}" == f"{means[c]:.{digits}f}"
+        text += f" {'=' if same else '>'} {c} ({means[c]:.{digits}f})"
+    return text

@@ -322,7 +322,7 @@ def test_a_collinear_design_is_flagged_rank_deficient_and_a_full_rank_one_is_not
 
 
 def test_importing_the_analyze_command_does_not_load_statsmodels():
-    code = "import sys, study.analysis.command; print(any(m.startswith('statsmodels') for m in sys.modules))"
+    code = "import sys, study.cli.analyze; print(any(m.startswith('statsmodels') for m in sys.modules))"
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert loaded.stdout.strip() == "False"
 

@@ -114,11 +114,11 @@ def test_json_is_one_strict_document_whose_contrasts_are_contrasts_tsv(analysis)
 
 def test_one_analyze_runs_the_checks_once_for_the_report_and_the_json(tmp_path, monkeypatch):
     import study.analysis.checks as checks
-    import study.analysis.command as command
+    import study.analysis.export as export
     import study.analysis.report as report
     calls, all_checks = [], checks.all_checks
     counted = lambda analysis: calls.append(analysis) or all_checks(analysis)  # noqa: E731
-    for module in (checks, command, report):  # wherever the report or the JSON would run them again
+    for module in (checks, export, report):  # wherever the report or the JSON would run them again
         monkeypatch.setattr(module, "all_checks", counted)
     root = write_study(tmp_path / "lab-data")
     status, stdout, _ = analyzed(["analyze", str(root), "--out", str(tmp_path / "analysis"), "--json"])

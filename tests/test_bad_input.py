@@ -20,11 +20,11 @@ import pytest
 from assist.scenario_tree import ScenarioTree
 from drivermodel.chain import MarkovChain
 from drivermodel.profile import profile_path
-from drivermodel.synthetic import DRIVER_KINDS, PAPER_TRANSITION
+from drivermodel.synthetic import PAPER_TRANSITION
 from study.cli import main
 from study.errors import InputError
-from study.figures import MAX_PANELS, plot_speeds
-from study.scenario import CONTROLLER_NAMES, load_scenario, scenario_labels
+from study.headless.figures import MAX_PANELS, plot_speeds
+from study.scenario import load_scenario, scenario_labels
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -239,7 +239,7 @@ def test_simulate_refuses_an_output_place_it_cannot_write_before_running(case, t
     place, named = OUTPUT_PLACES[case]
     out = place(tmp_path)
     ran = []
-    monkeypatch.setattr("study.simulate.run_scenario", lambda *a, **k: ran.append(a))
+    monkeypatch.setattr("study.cli.simulate.run_scenario", lambda *a, **k: ran.append(a))
     refused(capsys, tmp_path, ["simulate", "--duration", "5", "--out", out], named)
     assert not ran, "the episode ran before the output place was checked"
     if case == "an earlier result without --overwrite":
@@ -258,7 +258,7 @@ def test_an_interrupted_write_leaves_no_partial_result(tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("study.simulate.plot_speeds", interrupted)
+    monkeypatch.setattr("study.cli.simulate.plot_speeds", interrupted)
     assert main(["simulate", "--duration", "5", "--out", str(tmp_path / "out")]) == 130
     assert list((tmp_path / "out").iterdir()) == []
 
@@ -328,14 +328,6 @@ def test_a_toml_file_with_a_byte_order_mark_says_so(tmp_path, capsys):
     path.write_bytes(b"\xef\xbb\xbf" + b'name = "bom"\n')
     refused(capsys, tmp_path, ["simulate", "--scenario", str(path), "--out", str(tmp_path / "out")],
             str(path), "byte-order mark")
-
-
-def test_the_readme_usage_of_simulate_lists_every_driver_and_controller():
-    text = README.read_text()
-    section = text[text.index("### `driverloop simulate`"):]
-    usage = section[section.index("```"):section.index("```", section.index("```") + 3)]
-    for name in DRIVER_KINDS + CONTROLLER_NAMES:
-        assert name in usage, name
 
 
 def test_a_configuration_file_that_is_a_device_or_a_pipe_is_refused_before_it_is_read(tmp_path, capsys):

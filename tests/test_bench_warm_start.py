@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-import study.bench_command as bench
+import study.headless.solver_bench as bench
 from assist.mpc_controller import MpcConfig
 from assist.mpc_problem import MpcProblem, ProblemData
 from assist.solvers import IpoptSolver, SolveResult

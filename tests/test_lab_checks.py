@@ -8,7 +8,7 @@ import pytest
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.messages import Observation
 from study.cli import main
-from study.lab import commands
+from study.cli import calibrate
 from study.lab.calibration import CalibrationError, calibrate_from_samples
 from study.lab.planner import PlannerError, PlannerProcess, PlannerSpec, build_controller
 from study.lab.protocol import load_protocol
@@ -156,7 +156,7 @@ class StillJoystick:
 def test_calibrate_with_a_pedal_that_did_not_move_exits_2_and_writes_nothing(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(pygame.joystick, "get_count", lambda: 1)
     monkeypatch.setattr(pygame.joystick, "Joystick", lambda index: StillJoystick())
-    monkeypatch.setattr(commands, "_sample_pose", lambda hud, joystick, words: STILL.tolist())
+    monkeypatch.setattr(calibrate, "sample_pose", lambda hud, joystick, words: STILL.tolist())
     target = tmp_path / "calibration.json"
     assert_refused(capsys, main(["calibrate", "--calibration", str(target)]), "did not move")
     assert not target.exists()

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from study.report import build_report
+from study.headless.report import build_report
 
 CONTROLLERS = ("ideal", "oracle", "smpc", "ce", "passive", "frozen")
 SEEDS = range(8)

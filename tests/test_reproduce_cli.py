@@ -5,7 +5,7 @@ import pandas as pd
 import pytest
 
 from study.cli import main
-from study.report import PAPER_MPG
+from study.headless.report import PAPER_MPG
 
 SUMMARY_CONTRACT = ["scenario", "controller", "seed", "vehicle", "mpg", "fuel_ml", "distance_m", "idle_s", "stops",
                     "red_violations", "collisions", "min_gap_m", "fallbacks", "solve_ms_median", "solve_ms_p95",

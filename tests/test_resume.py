@@ -83,7 +83,7 @@ def test_a_record_that_is_not_json_is_refused_and_overwrite_reruns_it(folder, ca
 
 
 def test_resume_refuses_episodes_of_another_software_version(folder, capsys, monkeypatch):
-    monkeypatch.setattr("study.tasks.software_version", lambda: "99.0")
+    monkeypatch.setattr("study.headless.tasks.software_version", lambda: "99.0")
     assert main([*QUICK, "--out", str(folder)]) == 2
     assert "software_version" in capsys.readouterr().err
 

@@ -19,7 +19,7 @@ from study.analysis.checks import (Check, all_checks, count, estimate_of, interv
                                    text, three, weaknesses)
 from study.analysis.figures import q_hat_participants
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis, ordered_conditions
-from study.report import ranked, verdict
+from study.statistics import ranked, verdict
 from study.statistics import Estimate
 
 PHRASES = {"none": "no advice", "passive": "passive advice", "personalised": "personalised advice",

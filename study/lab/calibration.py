@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pygame
 
 from sim.files import write_json_atomically
 from sim.validation import InvalidField, require
@@ -148,3 +149,26 @@ def save_calibration(path: Path, guid: str, calibration: DeviceCalibration) -> N
     doc[guid] = calibration.to_json()
     path.parent.mkdir(parents=True, exist_ok=True)
     write_json_atomically(path, doc, indent=2, allow_nan=False)
+
+
+MAX_DEVICE = 63
+"""The highest joystick index."""
+
+
+def sample_pose(hud, joystick, words: str):
+    """Axis samples over one second after the participant presses SPACE (None on Esc)."""
+    clock = pygame.time.Clock()
+    while True:
+        hud.screen_with_text("Calibration", [words, "then press SPACE"], "Esc cancels")
+        hud.present()
+        for event in pygame.event.get():
+            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
+                return None
+            if event.type == pygame.KEYDOWN and event.key == pygame.K_SPACE:
+                samples = []
+                for _ in range(30):
+                    pygame.event.pump()
+                    samples.append([joystick.get_axis(i) for i in range(joystick.get_numaxes())])
+                    clock.tick(30)
+                return samples
+        clock.tick(30)

@@ -29,19 +29,22 @@ from drivermodel.personal_bins import carry_chain
 from drivermodel.profile import ProfileError, load_profile, save_profile
 from drivermodel.synthetic import MarkovDriver
 from sim import software_version
-from study.errors import InputError, Terminated
+from study.errors import InputError, Terminated, shown
 from study.lab.calibration import load_calibrations
 from study.recording.dataset import record_participant
 from study.lab.hud import Hud
 from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
-from study.lab.participants import PARTICIPANT_KINDS, make_participant
+from study.lab.participants import MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
 from study.lab.planner import PlannerProcess
 from study.recording.protocol import Protocol, participant_number
 from study.recording.bids import profile_stem, run_folder, session_folder
 from study.recording.recorder import RunRecorder, next_run_number
 from study.scenario import load_scenario, with_overrides
 
+
+SCALED_PARTICIPANTS = ("keyboard", "pedal")
+"""Synthetic participants whose errors ``--error-scale`` can enlarge (docs/design.md §12.5)."""
 
 @dataclass(frozen=True)
 class SessionOptions:
@@ -369,3 +372,44 @@ def _write_profile(folder: Path, options: SessionOptions, population, strength: 
     while path.exists() or (folder.parent / path.name).exists():
         path, k = Path(f"{base}-{k}.json"), k + 1
     return save_profile(profile, path)
+
+
+def error_scales(values: list[str], synthetic: str | None, protocol) -> tuple[tuple[str, float], ...]:
+    """``--error-scale CONDITION=FACTOR`` values as ``(condition, factor)`` pairs, checked.
+
+    Only a synthetic keyboard or pedal participant's errors can be scaled; each condition
+    is one of the protocol's blocks' (its practice's included), given once, with a factor
+    in (0, :data:`study.lab.participants.MAX_ERROR_SCALE`] (docs/design.md §12.5).
+
+    Raises
+    ------
+    InputError
+        One line naming the value at fault.
+    """
+    if not values:
+        return ()
+    if synthetic not in SCALED_PARTICIPANTS:
+        raise InputError(f"--error-scale: only with --synthetic {' or '.join(SCALED_PARTICIPANTS)} (it plants an "
+                         f"effect in a synthetic participant's errors), got "
+                         + ("no --synthetic" if synthetic is None else f"--synthetic {shown(synthetic)}"))
+    conditions = tuple(dict.fromkeys(b.condition for b in (protocol.practice, *protocol.blocks)))
+    scales = {}
+    for value in values:
+        condition, equals, text = value.partition("=")
+        condition = condition.strip()
+        if not equals:
+            raise InputError(f"--error-scale {shown(value)}: expected CONDITION=FACTOR, e.g. personalised=3")
+        try:
+            factor = float(text)
+        except ValueError:
+            factor = math.nan
+        if condition not in conditions:
+            raise InputError(f"--error-scale {shown(value)}: expected CONDITION=FACTOR with a condition of protocol "
+                             f"{protocol.name} ({', '.join(conditions)})")
+        if not 0 < factor <= MAX_ERROR_SCALE:
+            raise InputError(f"--error-scale {shown(value)}: expected a factor in (0, {MAX_ERROR_SCALE:g}] after "
+                             f"'{condition}='")
+        if condition in scales:
+            raise InputError(f"--error-scale: condition {condition} given twice")
+        scales[condition] = factor
+    return tuple(scales.items())

@@ -14,8 +14,8 @@ from drivermodel.synthetic import PAPER_TRANSITION
 from sim.validation import InvalidField
 from study.recording.error_logs import input_files, read_runs
 from study.errors import InputError
-from study.outputs import output_file
-from study.subcommand import add_subcommand
+from study.cli._outputs import output_file
+from study.cli._subcommand import add_subcommand
 
 MAX_PRIOR_STRENGTH = 1e6
 """The most pseudo-observations per row of the prior ``--prior-strength`` accepts."""

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from study.statistics import BOOTSTRAP_METHOD, Estimate, gap_recovered, paired_difference
+from study.statistics import BOOTSTRAP_METHOD, Estimate, gap_recovered, paired_difference, ranked, verdict
 
 PAPER_MPG = {
     "paper-1": {"ideal": (41.52, 40.58, 40.08), "passive": (37.51, 37.56, 36.78), "smpc": (40.65, 39.65, 39.32)},
@@ -53,33 +53,8 @@ def difference(summary: pd.DataFrame, scenario: str, vehicle: int, a: str, b: st
                                       paired(summary, scenario, vehicle, b, column)))
 
 
-def verdict(d: Estimate) -> str:
-    """``higher``, ``lower``, ``not significant``, ``equal on every seed`` or why there is none."""
-    if not d.has_value:
-        return f"undefined ({d.undefined})"
-    if not d.has_interval:
-        return f"no interval ({d.undefined})"
-    if d.low == d.high == d.value == 0:
-        return "equal on every seed"
-    if d.low > 0:
-        return "higher"
-    if d.high < 0:
-        return "lower"
-    return "not significant"
-
-
 def vehicle_list(vehicles: list[int]) -> str:
     return ("vehicle " if len(vehicles) == 1 else "vehicles ") + ", ".join(str(v) for v in vehicles)
-
-
-def ranked(means: dict[str, float], digits: int = 2) -> str:
-    """``a (x) > b (y) = c (y)``: by decreasing value, ``=`` where equal to the digits shown."""
-    order = sorted(means, key=lambda c: -means[c])
-    text = f"{order[0]} ({means[order[0]]:.{digits}f})"
-    for previous, c in zip(order, order[1:]):
-        same = f"{means[previous]:.{digits}f}" == f"{means[c]:.{digits}f}"
-        text += f" {'=' if same else '>'} {c} ({means[c]:.{digits}f})"
-    return text
 
 
 def mean_std_table(summary: pd.DataFrame, scenario: str, column: str, digits: int = 2) -> list[str]:

@@ -1,23 +1,17 @@
 """``driverloop reproduce``: the paper's Tables 1 and 2, the 30-run comparison, and figures."""
 
-import contextlib
-import json
-import time
-
-import pandas as pd
-
 from assist.mpc_controller import MPC_CONTROLLERS
 from sim import software_version
 from sim.files import write_json_atomically
 from study.errors import InputError
-from study.subcommand import add_subcommand
-from study.executor import checked_scheduler, checked_workers, default_workers, run_all
-from study.figures import plot_runs, plot_space_time, plot_speed_comparison
-from study.outputs import output_folder
-from study.report import build_report
+from study.cli._outputs import output_folder
+from study.cli._subcommand import add_subcommand
+from study.headless.executor import checked_scheduler, checked_workers, default_workers
+from study.headless.figures import plot_reproduction
+from study.headless.report import build_report
 from study.scenario import load_scenario, scenario_labels, with_overrides
 from study.names import MAX_SEED, checked_name
-from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, run_episode_task
+from study.headless.tasks import EpisodeFolder, EpisodeTask, collect, run_pending
 
 MAX_RUNS = 10_000
 """The most paired seeds a reproduction accepts (``--runs``)."""
@@ -90,15 +84,8 @@ def run(args) -> int:
              for name in scenarios for controller in controllers for seed in seeds]
     out = output_folder(args.out, "--out")  # "" is refused, not read as "."
     folder = EpisodeFolder(out)
-    pending = folder.pending(tasks, overwrite=args.overwrite)
-    earlier_s = folder.earlier_wall_time_s() if len(pending) < len(tasks) else 0.0
-    started = time.perf_counter()
-    with contextlib.closing(run_all(run_episode_task, pending, args.workers, "reproduce", args.scheduler)) as done:
-        for task, outcome in done:
-            folder.write(task, outcome)
-    wall = time.perf_counter() - started + earlier_s
-    summary = pd.DataFrame([r for t in tasks for r in folder.records(t)], columns=list(SUMMARY_COLUMNS))
-    summary = summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
+    pending, wall = run_pending(folder, tasks, args.overwrite, args.workers, args.scheduler, "reproduce")
+    summary = collect(tasks, folder)
     summary.to_csv(out / "summary.csv", index=False)
     first = resolved[scenarios[0], controllers[0]]
     meta = {
@@ -116,7 +103,7 @@ def run(args) -> int:
     }
     write_json_atomically(out / "meta.json", meta)
     (out / "report.md").write_text(build_report(summary, meta))
-    _figures(summary, tasks, folder, seeds[0])
+    plot_reproduction(summary, tasks, folder, seeds[0])
     print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {out}/summary.csv, "
           f"report.md and figures")
     return 0
@@ -126,25 +113,3 @@ def _label(label: str, name: str) -> str:
     """The name of a scenario's episodes: ``label:name``, or the scenario's own name."""
     checked_name(name, f"scenario {name!r}: name")
     return f"{label}:{name}" if label else name
-
-
-def _figures(summary: pd.DataFrame, tasks: list[EpisodeTask], folder: EpisodeFolder, seed: int) -> None:
-    out = folder.out
-    present = set(summary["controller"])
-    for scenario in dict.fromkeys(summary["scenario"]):
-        safe = scenario.replace(":", "_")
-        compared = tuple(c for c in ("smpc", "ce", "frozen") if c in present)
-        if compared:
-            plot_runs(summary, scenario, compared, out / f"{safe}_runs.png")
-        first = {t.controller: t for t in tasks if t.seed == seed and t.name == scenario}
-        speeds = {c: pd.read_parquet(folder.trajectory_path(first[c])) for c in ("ideal", "smpc", "passive")
-                  if c in first}
-        if speeds:
-            plot_speed_comparison(speeds, out / f"{safe}_speeds.png",
-                                  f"{scenario}, seed {seed}: speed profiles ({', '.join(speeds)})")
-        shown = next((c for c in ("smpc", *first) if c in first), None)
-        if shown is not None:
-            lights = pd.read_csv(folder.lights_path(scenario, seed))
-            plot_space_time(pd.read_parquet(folder.trajectory_path(first[shown])), lights,
-                            out / f"{safe}_space_time.png", f"{scenario}, {shown}, seed {seed}")
-    (out / "figures.json").write_text(json.dumps(sorted(p.name for p in out.glob("*.png"))))

@@ -10,7 +10,7 @@ from drivermodel.profile import ProfileError, load_profile
 from sim.validation import InvalidField
 from study.errors import InputError
 from study.names import check_seed
-from study.subcommand import add_subcommand
+from study.cli._subcommand import add_subcommand
 
 EXAMPLES = """examples:
   driverloop tree --profile paper-scenario-1 --root 2 --horizon 10 --method sampled --seed 0 --json

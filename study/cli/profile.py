@@ -6,8 +6,8 @@ import numpy as np
 
 from drivermodel.profile import DriverProfile, ProfileError, load_profile
 from study.errors import InputError
-from study.outputs import output_file
-from study.subcommand import add_subcommand
+from study.cli._outputs import output_file
+from study.cli._subcommand import add_subcommand
 from study.figures import plot_transition_heatmap
 
 EXAMPLES = """examples:

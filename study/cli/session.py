@@ -1,28 +1,24 @@
-"""``driverloop session``, ``driverloop calibrate`` and ``driverloop recover``."""
+"""``driverloop session``: a lab session with a participant, or headless with a synthetic driver."""
 
 import math
 import os
 import re
 from dataclasses import replace
 
-import numpy as np
-import pygame
-
 from drivermodel.profile import ProfileError, load_profile
-from study.errors import InputError
-from study.outputs import output_folder, path_argument
-from study.subcommand import add_subcommand
-from study.lab.calibration import DEFAULT_FILE, CalibrationError, calibrate_from_samples, save_calibration
-from study.lab.hud import Hud
+from study.cli._outputs import output_folder, path_argument
+from study.cli._subcommand import add_subcommand
+from study.errors import InputError, shown
+from study.lab.calibration import DEFAULT_FILE, MAX_DEVICE
+from study.lab.inputs import KEYBOARD_MODES
 from study.lab.live import LiveSettings
-from study.lab.participants import MAX_ERROR_SCALE
+from study.lab.participants import PARTICIPANT_KINDS
 from study.lab.protocol import load_protocol
+from study.lab.session import SessionOptions, calibrated_joystick, error_scales, run_session
 from study.recording.bids import session_label
 from study.recording.protocol import ADVICE_MODES, MAX_BLOCK_S, participant_number
-from study.recording.recover import recover
-from study.lab.session import SessionOptions, calibrated_joystick, run_session
 
-SESSION_EXAMPLES = """examples:
+EXAMPLES = """examples:
   driverloop session --participant P07 --input joystick --out lab-data
   driverloop session --participant P01 --protocol my-protocol.toml --input keyboard --out lab-data
   driverloop session --participant P99 --headless --synthetic markov:over-correcting --duration 120 --out /tmp/ci
@@ -37,22 +33,15 @@ MAX_SPEED_NOISE_MPS = 5.0
 """The noisiest speed sensor simulated (m/s); a real one is within a few tenths."""
 MIN_SCREENSHOT_EVERY_S = 0.1
 """The shortest interval between screenshots (simulated s): six frames."""
-MAX_DEVICE = 63
-"""The highest joystick index."""
-HUD_PARTICIPANTS = ("keyboard", "pedal", "perfect")
-"""Synthetic participants who drive from the HUD (:func:`study.lab.participants.make_participant`)."""
 SYNTHETIC_FORM = "keyboard, pedal, perfect, human or markov:PROFILE"
-KEYBOARD_MODES = ("ramp", "lever")
-SCALED_PARTICIPANTS = ("keyboard", "pedal")
-"""Synthetic participants whose errors ``--error-scale`` can enlarge (docs/design.md §12.5)."""
 
 
-def add_session_parser(subparsers) -> None:
+def add_parser(subparsers) -> None:
     p = add_subcommand(
         subparsers, "session", help="run a lab session with a participant (or headless, with a synthetic driver)",
         description="Run the protocol's blocks in the participant's counterbalanced order, record them in a "
                     "BIDS-style folder and write the participant's fitted profile.",
-        examples=SESSION_EXAMPLES, run=run_session_command)
+        examples=EXAMPLES, run=run)
     p.add_argument("--participant", required=True,
                    help="participant id: 1-64 ASCII letters and digits, with a number, e.g. P07")
     p.add_argument("--session", type=int, default=1, help="session number, 1 to 999 (default 1)")
@@ -87,59 +76,18 @@ def add_session_parser(subparsers) -> None:
     p.add_argument("--out", type=path_argument, required=True, help="root folder of the recordings")
 
 
-def error_scales(values: list[str], synthetic: str | None, protocol) -> tuple[tuple[str, float], ...]:
-    """``--error-scale CONDITION=FACTOR`` values as ``(condition, factor)`` pairs, checked.
-
-    Only a synthetic keyboard or pedal participant's errors can be scaled; each condition
-    is one of the protocol's blocks' (its practice's included), given once, with a factor
-    in (0, :data:`study.lab.participants.MAX_ERROR_SCALE`] (docs/design.md §12.5).
-
-    Raises
-    ------
-    InputError
-        One line naming the value at fault.
-    """
-    if not values:
-        return ()
-    if synthetic not in SCALED_PARTICIPANTS:
-        raise InputError(f"--error-scale: only with --synthetic {' or '.join(SCALED_PARTICIPANTS)} (it plants an "
-                         f"effect in a synthetic participant's errors), got "
-                         + ("no --synthetic" if synthetic is None else f"--synthetic {_shown(synthetic)}"))
-    conditions = tuple(dict.fromkeys(b.condition for b in (protocol.practice, *protocol.blocks)))
-    scales = {}
-    for value in values:
-        condition, equals, text = value.partition("=")
-        condition = condition.strip()
-        if not equals:
-            raise InputError(f"--error-scale {_shown(value)}: expected CONDITION=FACTOR, e.g. personalised=3")
-        try:
-            factor = float(text)
-        except ValueError:
-            factor = math.nan
-        if condition not in conditions:
-            raise InputError(f"--error-scale {_shown(value)}: expected CONDITION=FACTOR with a condition of protocol "
-                             f"{protocol.name} ({', '.join(conditions)})")
-        if not 0 < factor <= MAX_ERROR_SCALE:
-            raise InputError(f"--error-scale {_shown(value)}: expected a factor in (0, {MAX_ERROR_SCALE:g}] after "
-                             f"'{condition}='")
-        if condition in scales:
-            raise InputError(f"--error-scale: condition {condition} given twice")
-        scales[condition] = factor
-    return tuple(scales.items())
-
-
-def run_session_command(args) -> int:
+def run(args) -> int:
     participant_number(args.participant)  # a BIDS label with a number, or exit 2
     session_label(args.session)
     if args.headless and not args.synthetic:
         raise InputError(f"--headless: needs --synthetic {SYNTHETIC_FORM} (nobody is at the pedals)")
-    if args.synthetic is not None and not (args.synthetic in (*HUD_PARTICIPANTS, "human")
+    if args.synthetic is not None and not (args.synthetic in (*PARTICIPANT_KINDS, "human")
                                            or args.synthetic.startswith("markov:")):
-        raise InputError(f"--synthetic {_shown(args.synthetic)}: expected {SYNTHETIC_FORM}")
+        raise InputError(f"--synthetic {shown(args.synthetic)}: expected {SYNTHETIC_FORM}")
     if args.keyboard_mode not in KEYBOARD_MODES:
-        raise InputError(f"--keyboard-mode {_shown(args.keyboard_mode)}: expected {' or '.join(KEYBOARD_MODES)}")
+        raise InputError(f"--keyboard-mode {shown(args.keyboard_mode)}: expected {' or '.join(KEYBOARD_MODES)}")
     if args.advice is not None and args.advice not in ADVICE_MODES:
-        raise InputError(f"--advice {_shown(args.advice)}: expected {' or '.join(ADVICE_MODES)}")
+        raise InputError(f"--advice {shown(args.advice)}: expected {' or '.join(ADVICE_MODES)}")
     if args.synthetic and args.synthetic.startswith("markov:"):
         try:
             load_profile(args.synthetic.partition(":")[2])
@@ -198,11 +146,6 @@ def run_session_command(args) -> int:
     return 0
 
 
-def _shown(value: str) -> str:
-    """A flag's value as a message quotes it: on one line, and cut short if long."""
-    return repr(value if len(value) <= 40 else value[:40] + "...")
-
-
 def window_size(text: str) -> tuple[int, int]:
     """``WxH`` as (width, height) in pixels, each within the bounds a HUD can be drawn in."""
     match = re.fullmatch(r"([0-9]{1,5})[xX]([0-9]{1,5})", text.strip())
@@ -211,94 +154,3 @@ def window_size(text: str) -> tuple[int, int]:
         raise InputError(f"--window {text!r}: expected WxH from {MIN_WINDOW[0]}x{MIN_WINDOW[1]} to "
                          f"{MAX_WINDOW[0]}x{MAX_WINDOW[1]} pixels, e.g. 1280x720")
     return width, height
-
-
-def add_recover_parser(subparsers) -> None:
-    p = add_subcommand(
-        subparsers, "recover", help="close runs that a crash left unfinished, marked aborted",
-        description="Drop the partial last line of each file of an interrupted run and mark its sidecar "
-                    "'aborted', so that driverloop fit can read it. A run still being recorded (its "
-                    "recorder holds the run's lock) is skipped and left untouched.",
-        examples="examples:\n  driverloop recover lab-data/sub-P07/ses-1\n", run=run_recover)
-    p.add_argument("path", type=path_argument, help="a session folder (or any folder above it), or one run's file")
-
-
-def run_recover(args) -> int:
-    if not args.path.exists():
-        raise InputError(f"{args.path}: no such file or folder")
-    result = recover(args.path)
-    for sidecar in result.recovered:
-        print(f"recovered {sidecar} (aborted)")
-    for run in result.live:
-        print(f"skipped live run {run.sidecar} (still being recorded by {run.recorded_by()})")
-    if not result.recovered and not result.live:
-        print(f"{args.path}: no unfinished runs")
-    return 0
-
-
-def add_calibrate_parser(subparsers) -> None:
-    p = add_subcommand(
-        subparsers, "calibrate", help="calibrate pedals or a joystick",
-        description="Walk the participant through releasing every pedal, then pressing the throttle and the brake "
-                    "fully; store the result for the device's GUID.",
-        examples="examples:\n  driverloop calibrate\n  driverloop calibrate --device 1 --calibration lab/calibration.json\n", run=run_calibrate)
-    p.add_argument("--device", type=int, default=0, help="joystick index (default 0)")
-    p.add_argument("--calibration", type=path_argument, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
-    p.add_argument("--deadzone", type=float, default=0.05, help="share of pedal travel read as released")
-
-
-def run_calibrate(args) -> int:
-    if not 0 <= args.deadzone < 0.5:
-        raise InputError(f"--deadzone: expected a share of pedal travel in [0, 0.5), got {args.deadzone}")
-    if not 0 <= args.device <= MAX_DEVICE:
-        raise InputError(f"--device: expected a joystick index from 0 to {MAX_DEVICE}, got {args.device}")
-    pygame.init()
-    pygame.joystick.init()
-    if pygame.joystick.get_count() <= args.device:
-        raise InputError(f"--device {args.device}: {pygame.joystick.get_count()} joystick(s) connected")
-    joystick = pygame.joystick.Joystick(args.device)
-    name, guid = joystick.get_name(), joystick.get_guid()
-    hud = Hud((900, 500))
-    poses = {}
-    try:
-        for pose, words in (("released", "Release every pedal"),
-                            ("throttle", "Press the THROTTLE fully and hold it"),
-                            ("brake", "Press the BRAKE fully and hold it")):
-            samples = _sample_pose(hud, joystick, words)
-            if samples is None:  # Esc: the participant's choice, like Esc in a session (exit 0)
-                print("calibration cancelled: nothing was stored")
-                return 0
-            poses[pose] = samples
-    finally:
-        pygame.quit()
-    try:
-        calibration = calibrate_from_samples(np.array(poses["released"]), np.array(poses["throttle"]),
-                                             np.array(poses["brake"]), args.deadzone)
-    except CalibrationError as exc:
-        raise InputError(f"calibrating {name}: {exc}") from None
-    try:
-        save_calibration(args.calibration, guid, calibration)
-    except ValueError as exc:
-        raise InputError(f"--calibration {exc}") from None
-    print(f"calibrated {name} ({guid}): throttle axis {calibration.throttle.axis}, "
-          f"brake axis {calibration.brake.axis}; wrote {args.calibration}")
-    return 0
-
-
-def _sample_pose(hud, joystick, words: str):
-    """Axis samples over one second after the participant presses SPACE (None on Esc)."""
-    clock = pygame.time.Clock()
-    while True:
-        hud.screen_with_text("Calibration", [words, "then press SPACE"], "Esc cancels")
-        hud.present()
-        for event in pygame.event.get():
-            if event.type == pygame.QUIT or (event.type == pygame.KEYDOWN and event.key == pygame.K_ESCAPE):
-                return None
-            if event.type == pygame.KEYDOWN and event.key == pygame.K_SPACE:
-                samples = []
-                for _ in range(30):
-                    pygame.event.pump()
-                    samples.append([joystick.get_axis(i) for i in range(joystick.get_numaxes())])
-                    clock.tick(30)
-                return samples
-        clock.tick(30)

@@ -1,4 +1,4 @@
-"""``driverloop bench``: solve times of the MPC solvers on recorded SMPC problems.
+"""The solver bench: solve times of the MPC solvers on recorded SMPC problems (``driverloop bench``).
 
 The problem set is recorded deterministically from seeded SMPC episodes of the paper's
 scenario 1 (every vehicle's problem at every step, until there are enough), so it is the
@@ -27,38 +27,34 @@ Every problem is solved at the scenario capacity the controller would use for it
 Objective agreement is the relative difference from ``ipopt-cold``; the problem is
 multi-modal (the zeta kink), so both its largest value and the share within 1e-6 are
 reported, with the sign saying which solver found the lower cost.
+
+For comparison, :func:`time_do_mpc` times do-mpc, which builds a robust MPC whose scenario tree branches over the values of uncertain
+parameters for the first ``n_robust`` steps, all branches weighted alike. With the five
+error values of W and ``n_robust = 2`` that is 25 scenarios, the size of our SMPC's
+trees (about 20). The model is the same Eq. 1 and Eq. 2, evaluated by the same ``sim``
+code with the same smoothed ops, and the same fuel, speed-tracking and effort terms
+(there is no vehicle ahead and no red light, which only simplifies do-mpc's problem).
+do-mpc weighs scenarios uniformly, so only its solve time is comparable.
 """
 
-import json
 import sys
+import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from tqdm import tqdm
 
 from assist.mpc_controller import MpcConfig, ProblemLibrary, solve_with_rescue
-from assist.mpc_problem import ProblemData
+from assist.mpc_problem import MpcWeights, ProblemData
+from assist.smoothing import SmoothOps
 from assist.solvers import IpoptSolver, SolveResult
-from drivermodel.profile import load_profile
 from sim.episode import run_episode
+from sim.fuel import fuel_rate_mlps
 from sim.params import FuelParams, VehicleParams
-from study.bench_dompc import time_do_mpc
+from sim.vehicle import step as vehicle_step
 from study.episodes import build_controllers, build_drivers
-from study.errors import InputError
-from study.subcommand import add_subcommand
-from study.names import check_seed
 from study.scenario import load_scenario, with_overrides
-
-MIN_PROBLEMS, MAX_PROBLEMS = 10, 2000
-"""How many problems ``--problems`` may ask for. Each is recorded from an episode and
-solved by every backend in turn, so the run time grows with the count; the bound
-(about eight times the default) keeps a mistyped count from running for days."""
-
-EXAMPLES = """examples:
-  driverloop bench
-  driverloop bench --problems 400 --json
-"""
-
 
 DUAL_WARM_START = {"ipopt.mu_init": 1e-4, "ipopt.warm_start_bound_push": 1e-6,
                    "ipopt.warm_start_mult_bound_push": 1e-6}
@@ -79,18 +75,6 @@ class Recorded:
     data: ProblemData
     start: np.ndarray
     previous: int | None = None
-
-
-def add_parser(subparsers) -> None:
-    p = add_subcommand(
-        subparsers, "bench", help="time the MPC solvers on recorded SMPC problems",
-        description=__doc__.splitlines()[0],
-        examples=EXAMPLES, run=run)
-    p.add_argument("--problems", type=int, default=240,
-                   help=f"how many recorded problems, {MIN_PROBLEMS} to {MAX_PROBLEMS} (default 240)")
-    p.add_argument("--seed", type=int, default=0,
-                   help="seed of the episodes they are recorded from, an integer >= 0 (default 0)")
-    p.add_argument("--json", action="store_true", help="print the results as JSON")
 
 
 def record_problems(count: int, seed: int) -> list[Recorded]:
@@ -161,58 +145,6 @@ def solve_backends(problems: list[Recorded], config: MpcConfig | None = None) ->
     return results, with_duals
 
 
-def run(args) -> int:
-    if not MIN_PROBLEMS <= args.problems <= MAX_PROBLEMS:
-        raise InputError(f"--problems: expected {MIN_PROBLEMS} to {MAX_PROBLEMS} problems, got {args.problems}")
-    check_seed(args.seed)
-    problems = record_problems(args.problems, args.seed)
-    config = MpcConfig()
-    sizes = [p.data.errors_mps2.shape[0] for p in problems]
-    results, with_duals = solve_backends(problems, config)
-    rows = summarise(results)
-    values = load_profile("paper-scenario-1").bins.values_mps2
-    do_mpc = time_do_mpc([(p.data.position_m, p.data.speed_mps, p.data.target_speed_mps) for p in problems[:60]],
-                         values)
-    if do_mpc is not None:  # time only: do-mpc solves another problem (uniform weights), so no ratios
-        rows.append({"name": f"do-mpc ({do_mpc['scenarios']} scen.)", "median_ms": do_mpc["median_ms"],
-                     "p95_ms": do_mpc["p95_ms"], "median_iterations": None,
-                     **{_speedup_key(name): None for name in IPOPT_ROWS},
-                     "max_rel_objective_diff": None, "share_within_1e-6": None, "share_lower_cost": None,
-                     "failed": None})
-    document = {"backends": rows, "scenarios": int(np.median(sizes)), "problems": len(problems),
-                "capacities": sorted({next(c for c in config.capacities if c >= k) for k in sizes}),
-                "dual_starts": with_duals}
-    if args.json:
-        print(json.dumps(document, indent=2))
-        return 0
-    print(f"{len(problems)} SMPC problems recorded from paper-1 episodes; tree size median {int(np.median(sizes))} "
-          f"(max {max(sizes)}); each solved at the capacity the controller uses {document['capacities']}")
-    print(f"{'backend':<19}{'median_ms':>10}{'p95_ms':>9}{'iters':>7}{'x_cold':>8}{'x_warm':>8}{'x_dual':>8}"
-          f"{'failed':>8}{'max_rel_diff':>14}{'within_1e-6':>13}{'lower_cost':>12}")
-    for r in rows:
-        print(f"{r['name']:<19}{r['median_ms']:>10.2f}{r['p95_ms']:>9.2f}{_cell(r['median_iterations'], 7, '.0f')}"
-              + "".join(_cell(r[_speedup_key(name)], 8, ".1f") for name in IPOPT_ROWS)
-              + f"{_cell(r['failed'], 8, 'd')}{_cell(r['max_rel_objective_diff'], 14, '.2e')}"
-              f"{_cell(r['share_within_1e-6'], 13, '.2f')}{_cell(r['share_lower_cost'], 12, '.2f')}")
-    print("smpc: the controllers' solve (sqp, rescued by a smoother sqp and then IPOPT when it stalls); "
-          "sqp: the fast solver alone.")
-    print(f"ipopt-warm: the plan as a primal start; ipopt-warm-dual: the plan and its multipliers "
-          f"({with_duals} of {len(problems)} problems had a previous solve to take them from, the rest start at 0).")
-    if do_mpc is not None:
-        print("do-mpc: time only; it solves another problem (scenarios weighed alike), so no ratios.")
-    return 0
-
-
-def _speedup_key(name: str) -> str:
-    return "speedup_vs_" + name.replace("-", "_")
-
-
-def _cell(value, width: int, form: str) -> str:
-    """``value`` right-aligned in ``width`` characters, or a dash where there is none."""
-    return f"{'-':>{width}}" if value is None or (isinstance(value, float) and np.isnan(value)) \
-        else f"{value:>{width}{form}}"
-
-
 def _failed(solve_ms: float) -> SolveResult:
     return SolveResult(np.full(10, np.nan), np.nan, False, -1, "failed", solve_ms)
 
@@ -235,9 +167,70 @@ def summarise(results: dict) -> list[dict]:
             "name": name, "median_ms": medians[name], "p95_ms": float(np.percentile([r.solve_ms for r in rs], 95)),
             # only where every solve reports them (sqp does not, so neither does smpc, which rescues with IPOPT)
             "median_iterations": float(np.median(iterations)) if min(iterations) >= 0 else None,
-            **{_speedup_key(ipopt): medians[ipopt] / medians[name] for ipopt in IPOPT_ROWS if ipopt in medians},
+            **{speedup_key(ipopt): medians[ipopt] / medians[name] for ipopt in IPOPT_ROWS if ipopt in medians},
             "max_rel_objective_diff": float(np.max(np.abs(diff[ok]))) if ok.any() else float("nan"),
             "share_within_1e-6": float(np.mean(np.abs(diff[ok]) <= 1e-6)) if ok.any() else float("nan"),
             "share_lower_cost": float(np.mean(diff[ok] < -1e-6)) if ok.any() else float("nan"),
             "failed": int((~ok).sum())})
     return rows
+
+
+def speedup_key(name: str) -> str:
+    """The column of the speed-up against the IPOPT row ``name``."""
+    return "speedup_vs_" + name.replace("-", "_")
+
+
+def time_do_mpc(states: list[tuple[float, float, float]], values_mps2: np.ndarray, n_robust: int = 2,
+                horizon: int = 10, step_s: float = 0.5) -> dict | None:
+    """Median and p95 make_step time over ``(position, speed, target speed)`` states; None without do-mpc."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            import do_mpc
+    except ImportError:
+        return None
+    vehicle, fuel, w, ops = VehicleParams(), FuelParams(), MpcWeights(), SmoothOps()
+    model = do_mpc.model.Model("discrete")
+    s, v = model.set_variable("_x", "s"), model.set_variable("_x", "v")
+    u = model.set_variable("_u", "u")
+    omega = model.set_variable("_p", "omega")
+    target = model.set_variable("_tvp", "target")
+    uf = u + omega
+    s_next, v_next = vehicle_step(s, v, uf, step_s, vehicle, ops)
+    model.set_rhs("s", s_next)
+    model.set_rhs("v", v_next)
+    stage = (w.fuel_per_m * fuel_rate_mlps(v, uf, vehicle, fuel, ops) / (v + 1.0)
+             + w.speed * (v_next - target) ** 2 + w.control * uf * uf)
+    model.set_expression("stage", stage)
+    model.setup()
+    mpc = do_mpc.controller.MPC(model)
+    mpc.settings.n_horizon, mpc.settings.t_step, mpc.settings.n_robust = horizon, step_s, n_robust
+    mpc.settings.store_full_solution = False
+    mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": 0}
+    mpc.set_objective(lterm=model.aux["stage"], mterm=model.x["v"] * 0)
+    mpc.set_rterm(u=0.0)  # our cost has no term on control changes either
+    mpc.bounds["lower", "_u", "u"] = vehicle.u_min_mps2 - values_mps2.min()
+    mpc.bounds["upper", "_u", "u"] = vehicle.u_max_mps2 - values_mps2.max()
+    mpc.bounds["upper", "_x", "v"] = vehicle.v_max_mps
+    mpc.set_uncertainty_values(omega=np.asarray(values_mps2, dtype=float))
+    current = {"target": 15.0}
+    template = mpc.get_tvp_template()
+
+    def tvp(_t):
+        for k in range(horizon + 1):
+            template["_tvp", k, "target"] = current["target"]
+        return template
+
+    mpc.set_tvp_fun(tvp)
+    mpc.setup()
+    times = []
+    for position, speed, target_speed in states:
+        current["target"] = target_speed
+        x0 = np.array([[position], [speed]])
+        mpc.x0 = x0
+        mpc.set_initial_guess()
+        t0 = time.perf_counter()
+        mpc.make_step(x0)
+        times.append((time.perf_counter() - t0) * 1e3)
+    return {"scenarios": len(values_mps2) ** n_robust, "median_ms": float(np.median(times)),
+            "p95_ms": float(np.percentile(times, 95))}

@@ -1,4 +1,4 @@
-"""``driverloop sweep``: a grid of scenarios x controllers x driver profiles x parameters x seeds.
+"""A grid of headless episodes: scenarios x controllers x driver profiles x parameters x seeds.
 
 The grid is TOML::
 
@@ -23,27 +23,20 @@ file names, so they follow :data:`study.names.NAME_PATTERN`; a driver is passed 
 scenario as a quoted TOML string, whatever characters its path holds.
 """
 
-import contextlib
+
 import json
-import time
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import pandas as pd
 
 from assist.mpc_controller import MPC_CONTROLLERS
-from sim.files import write_json_atomically
 from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
-from study.subcommand import add_subcommand
-from study.executor import checked_scheduler, checked_workers, default_workers, run_all
-from study.figures import plot_sweep
-from study.outputs import output_folder
-from study.scenario import (apply_setting, load_scenario, scenario_labels, scenario_path,
-                            with_overrides)
+from study.headless.tasks import EpisodeTask
 from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN, checked_name
-from study.tasks import SUMMARY_COLUMNS, EpisodeFolder, EpisodeTask, run_episode_task
+from study.scenario import apply_setting, load_scenario, scenario_labels, scenario_path, with_overrides
 
 MAX_SEEDS = 10_000
 """The most seeds a grid may list or count."""
@@ -52,12 +45,6 @@ MAX_EPISODES = 100_000
 
 SETTING_FORM = "KEY=VALUE with a TOML value (strings quoted), e.g. controller.mpc.tree.k=20"
 """What each entry of a grid's ``settings`` (and a variant's) must look like."""
-
-EXAMPLES = """examples:
-  driverloop sweep grid.toml --out results/sweep
-  driverloop sweep grid.toml --out results/sweep --workers 8
-  driverloop sweep grid.toml --out results/sweep --scheduler tcp://10.0.0.5:8786
-"""
 
 
 @dataclass(frozen=True)
@@ -211,55 +198,6 @@ def load_grid(path: Path) -> Grid:
                 raise InputError(f"{path}: 'seeds[{i}]': expected an integer from 0 to {MAX_SEED}, got {seed!r}")
         data["seed_list"] = data.pop("seeds")
     return build(Grid, data, str(path))
-
-
-def add_parser(subparsers) -> None:
-    p = add_subcommand(
-        subparsers, "sweep", help="run a grid of episodes on a process pool or a Dask cluster",
-        description="Run every cell of a grid (scenarios x controllers x driver profiles x variants x seeds), "
-                    "writing each episode as it finishes; a rerun resumes.",
-        examples=EXAMPLES, run=run)
-    p.add_argument("grid", type=Path, help="grid TOML")
-    p.add_argument("--out", required=True, help="results folder (a rerun resumes it)")
-    p.add_argument("--overwrite", action="store_true",
-                   help="rerun the episodes in --out that were recorded with other settings or another version")
-    where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=default_workers(),
-                       help="local processes, 1 to 256 (default: cores)")
-    where.add_argument("--scheduler", help="a Dask distributed scheduler, tcp://HOST:PORT")
-
-
-def run(args) -> int:
-    grid = load_grid(args.grid)
-    checked_workers(args.workers)
-    checked_scheduler(args.scheduler)
-    tasks = grid.tasks(str(args.grid))  # validates every combination before running any
-    out = output_folder(args.out, "--out")  # "" is refused, not read as "."
-    folder = EpisodeFolder(out)
-    pending = folder.pending(tasks, overwrite=args.overwrite)
-    earlier_s = folder.earlier_wall_time_s() if len(pending) < len(tasks) else 0.0
-    started = time.perf_counter()
-    with contextlib.closing(run_all(run_episode_task, pending, args.workers, "sweep", args.scheduler)) as done:
-        for task, outcome in done:
-            folder.write(task, outcome)
-    wall = time.perf_counter() - started + earlier_s
-    summary = collect(tasks, folder)
-    summary.to_csv(out / "summary.csv", index=False)
-    table = summary_table(summary)
-    (out / "summary_table.csv").write_text(table.to_csv())
-    plot_sweep(table, out / "sweep.png")
-    write_json_atomically(out / "meta.json", {"grid": str(args.grid), "episodes": len(tasks),
-                                                   "run_now": len(pending), "wall_time_s": wall,
-                                                   "executor": args.scheduler or f"{args.workers} local processes"})
-    print(table.to_string(float_format=lambda x: f"{x:.2f}"))
-    print(f"{len(tasks)} episodes ({len(pending)} run now) in {wall:.0f} s; wrote {out}/summary.csv and sweep.png")
-    return 0
-
-
-def collect(tasks: list[EpisodeTask], folder: EpisodeFolder) -> pd.DataFrame:
-    """The summary rows of every task, from their records in ``folder``."""
-    summary = pd.DataFrame([r for t in tasks for r in folder.records(t)], columns=list(SUMMARY_COLUMNS))
-    return summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
 
 
 def summary_table(summary: pd.DataFrame) -> pd.DataFrame:

@@ -1,4 +1,7 @@
-"""The ``driverloop`` command line: one entry point, one subcommand per job.
+"""The ``driverloop`` command line: one entry point, one module per subcommand, named as it.
+
+Each module holds only argument parsing, checks at the edge and printing; the work is
+the library's (``study.headless``, ``study.lab``, ``study.analysis``, ...).
 
 Exit statuses: 0 for success, 2 for bad input (a one-line message, no traceback),
 1 for an internal failure (set ``DRIVERLOOP_DEBUG=1`` for the traceback), 130 after
@@ -6,6 +9,7 @@ SIGINT (Ctrl-C) and 143 after SIGTERM (128 + the signal's number).
 """
 
 import argparse
+import importlib
 import os
 import re
 import sys
@@ -22,23 +26,21 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
+COMMANDS = ("simulate", "reproduce", "sweep", "tree", "fit", "profile", "bench", "session", "calibrate", "recover",
+            "analyze")
+"""Every subcommand, in the order ``driverloop --help`` lists them; each is the module
+``study.cli.<name>``, with ``add_parser(subparsers)`` and ``run(args)``."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser of every subcommand (importing them: CasADi, pandas, pygame and the rest)."""
-    from study import bench_command, fit_command, profile_command, reproduce, simulate, sweep, tree_command
-    from study.analysis import command as analyze_command
-    from study.lab import commands as lab_commands
-
     parser = OneLineParser(
         prog="driverloop",
         description="Human-in-the-loop eco-driving studies: SPaT/V2V speed advice, driver-error models, SMPC.")
     parser.add_argument("--version", action="version", version=f"driverloop {software_version()}")
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
-    for module in (simulate, reproduce, sweep, tree_command, fit_command, profile_command, bench_command):
-        module.add_parser(subparsers)
-    lab_commands.add_session_parser(subparsers)
-    lab_commands.add_calibrate_parser(subparsers)
-    lab_commands.add_recover_parser(subparsers)
-    analyze_command.add_parser(subparsers)
+    for name in COMMANDS:
+        importlib.import_module(f"study.cli.{name}").add_parser(subparsers)
     return parser
 
 

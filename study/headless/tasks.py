@@ -13,8 +13,10 @@ episode only if its hash is the one the rerun would record; any other record is
 refused, naming the first setting that differs, unless the rerun overwrites it.
 """
 
+import contextlib
 import hashlib
 import json
+import time
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,7 +29,7 @@ from sim import software_version
 from sim.files import write_json_atomically
 from study.episodes import run_scenario
 from study.errors import InputError
-from study.names import checked_name
+from study.headless.executor import run_all
 from study.scenario import Scenario
 
 SUMMARY_COLUMNS = (
@@ -132,7 +134,7 @@ class EpisodeFolder:
     Attributes
     ----------
     out : Path
-        The folder (checked by :func:`study.outputs.output_folder`).
+        The folder (checked by :func:`study.cli._outputs.output_folder`).
     """
 
     out: Path
@@ -286,3 +288,34 @@ def _short(value) -> str:
     """A value for a one-line message, in JSON, cut to 60 characters."""
     text = "(absent)" if value is _ABSENT else json.dumps(value, allow_nan=True)
     return text if len(text) <= 60 else text[:57] + "..."
+
+
+def collect(tasks: list[EpisodeTask], folder: EpisodeFolder) -> pd.DataFrame:
+    """The summary rows of every task, from their records in ``folder``."""
+    summary = pd.DataFrame([r for t in tasks for r in folder.records(t)], columns=list(SUMMARY_COLUMNS))
+    return summary.sort_values(["scenario", "controller", "seed", "vehicle"]).reset_index(drop=True)
+
+
+def run_pending(folder: "EpisodeFolder", tasks: list["EpisodeTask"], overwrite: bool, workers: int,
+                scheduler: str | None, what: str) -> tuple[list["EpisodeTask"], float]:
+    """Run the tasks ``folder`` has no record of, writing each outcome as it arrives.
+
+    The run loop of ``reproduce`` and ``sweep``: the episodes already recorded with the
+    same configuration are kept (:meth:`EpisodeFolder.pending`), the others run on
+    ``workers`` local processes or on the Dask cluster at ``scheduler``
+    (:func:`study.headless.executor.run_all`), and this process writes their files.
+
+    Returns
+    -------
+    pending : list of EpisodeTask
+        The tasks run now.
+    wall_time_s : float
+        This run's wall time plus the earlier runs' when it resumed a folder.
+    """
+    pending = folder.pending(tasks, overwrite=overwrite)
+    earlier_s = folder.earlier_wall_time_s() if len(pending) < len(tasks) else 0.0
+    started = time.perf_counter()
+    with contextlib.closing(run_all(run_episode_task, pending, workers, what, scheduler)) as done:
+        for task, outcome in done:
+            folder.write(task, outcome)
+    return pending, time.perf_counter() - started + earlier_s

@@ -1,0 +1,29 @@
+"""``driverloop recover``: close the runs a crash left open (:func:`study.recording.recover.recover`)."""
+
+from study.cli._outputs import path_argument
+from study.cli._subcommand import add_subcommand
+from study.errors import InputError
+from study.recording.recover import recover
+
+
+def add_parser(subparsers) -> None:
+    p = add_subcommand(
+        subparsers, "recover", help="close runs that a crash left unfinished, marked aborted",
+        description="Drop the partial last line of each file of an interrupted run and mark its sidecar "
+                    "'aborted', so that driverloop fit can read it. A run still being recorded (its "
+                    "recorder holds the run's lock) is skipped and left untouched.",
+        examples="examples:\n  driverloop recover lab-data/sub-P07/ses-1\n", run=run)
+    p.add_argument("path", type=path_argument, help="a session folder (or any folder above it), or one run's file")
+
+
+def run(args) -> int:
+    if not args.path.exists():
+        raise InputError(f"{args.path}: no such file or folder")
+    result = recover(args.path)
+    for sidecar in result.recovered:
+        print(f"recovered {sidecar} (aborted)")
+    for run in result.live:
+        print(f"skipped live run {run.sidecar} (still being recorded by {run.recorded_by()})")
+    if not result.recovered and not result.live:
+        print(f"{args.path}: no unfinished runs")
+    return 0
