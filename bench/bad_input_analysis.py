@@ -33,7 +33,8 @@ LAB_MPG = {"passive": 40.0, "personalised": 43.0, "paper-smpc": 41.5}
 def run_prefix(participant: str = "P02", run: int = 3, older_layout: bool = False) -> str:
     """A run's files without their ``_beh.json``/``_beh.tsv`` ending, relative to the working folder."""
     folder = f"{LAB}/sub-{participant}/ses-1" + ("" if older_layout else "/beh")
-    return f"{folder}/sub-{participant}_ses-1_task-ecodrive_run-{run}"
+    from study.recording.bids import RunName
+    return f"{folder}/{RunName(participant, 1, run).stem}"
 
 
 def step_log(steps: int = LAB_STEPS, block: str = "b", condition: str = "passive") -> str:
@@ -230,7 +231,7 @@ def analysis() -> list[Case]:
         Case(k, "a run's file name naming another participant than its folder", A, (beh_json,), moved),
         Case(k, "a run recorded twice (beh/ and the older layout)", A, (beh_json,), twice),
         Case(k, "a run's file name with run-x", A, ("run-x_beh.json",),
-             {**lab(), f"{LAB}/sub-P02/ses-1/beh/sub-P02_ses-1_task-ecodrive_run-x_beh.json": good_json}),
+             {**lab(), LAB + "/sub-P02/ses-1/beh/sub-P02_ses-1_task-ecodrive_run-x_beh.json": good_json}),
         table_case("a ragged row", header + first + "1\t2\n" + "".join(rest)),
         table_case("no position_m column", good_tsv.replace("position_m", "pos_m", 1), "position_m"),
         table_case("a column named twice", good_tsv.replace("speed_mps", "fuel_ml", 1), "fuel_ml"),

@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from study.lab.inputs import KEYBOARD_MODES
 from study.statistics import BOOTSTRAP_METHOD, Estimate, bootstrap_paired_difference, paired_difference
 
 KINDS = ("keyboard", "pedal")
-KEYBOARD_MODES = ("ramp", "lever")
 ADVICES = ("legacy", "followable")
 CONDITIONS = ("passive", "personalised", "paper-smpc")
 REFERENCE_KIND, REFERENCE_PARTICIPANT = "perfect", "P01"

@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+from driverloop_data import resource
 from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
-from driverloop_data import resource
 from sim import software_version
 from sim.files import FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UnreadableFile, read_bounded, write_json_atomically
 from sim.validation import InvalidField

@@ -17,12 +17,12 @@ from pathlib import Path
 from assist.glosa import GlosaConfig
 from assist.mpc_controller import MPC_CONTROLLERS, MpcConfig
 from assist.target import TargetSpeedConfig
+from driverloop_data import resource
 from drivermodel.estimation import LearningConfig
 from drivermodel.profile import SHIPPED_PROFILES, ProfileError, load_profile
 from drivermodel.synthetic import DriverConfig
 from sim.validation import InvalidField, require
 from sim.world import WorldConfig
-from driverloop_data import resource
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.names import NAME_FORM, NAME_PATTERN

@@ -6,12 +6,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import patsy
 import pandas as pd
+import patsy
 import pytest
 import statsmodels.formula.api as smf
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy import stats
 
 from study.analysis.models import fit_mixed

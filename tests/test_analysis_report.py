@@ -10,13 +10,12 @@ import matplotlib.image
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 from scipy import stats
 
 from study.analysis import figures as figures_module
-from study.analysis.figures import draw_figures, q_hat_choice
 from study.analysis.checks import all_checks, flags, weaknesses
+from study.analysis.figures import draw_figures, q_hat_choice
 from study.analysis.report import build_report
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis
 from study.analysis.runs import RUN_COLUMNS, RunModels, StudyRuns

@@ -13,15 +13,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
+from hypothesis import given, settings, strategies as st
 
 from study.analysis.runs import RUN_COLUMNS, q_max_row_change, read_study
 from study.errors import InputError
 from study.lab.protocol import load_protocol
-from study.recording.protocol import williams_order
-from study.recording.bids import run_folder, session_folder
+from study.recording.bids import RunName, run_folder, session_folder
 from study.recording.columns import BEH_COLUMNS
+from study.recording.protocol import williams_order
 from study.recording.recorder import RunRecorder
 
 METRES_PER_MILE, ML_PER_US_GALLON = 1609.344, 3785.41
@@ -55,7 +54,7 @@ def write_run(root: Path, participant: str, run: int, block: str, condition: str
     driverloop recorded runs before the ``beh/`` folder."""
     folder = (session_folder if older_layout else run_folder)(root, participant, session)
     folder.mkdir(parents=True, exist_ok=True)
-    prefix = folder / f"sub-{participant}_ses-{session}_task-ecodrive_run-{run}"
+    prefix = folder / RunName(participant, session, run).stem
     sidecar = {"participant": participant, "session": session, "run": run, "status": status, "block": block,
                "condition": condition, "group": group, "participant_number": int(participant[1:]),
                "protocol": "default", "protocol_source": "default", "scenario": scenario, "seed": seed, "duration_s": 60.0,

@@ -11,6 +11,7 @@ import pytest
 from scipy import stats
 
 from study.lab.protocol import load_protocol
+from study.recording.bids import RunName
 from study.statistics import bootstrap_paired_difference
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
@@ -42,7 +43,7 @@ def write_session(folder: Path, mpg: dict, rms: float = 0.5, advised=(0.0, 0.5, 
                    "input": {"device": "synthetic", "driver": "keyboard"}, **(extra or {})}
         if saturated is not None:
             sidecar["saturated_share"] = saturated
-        prefix = runs / f"sub-P01_ses-1_task-ecodrive_run-{run}"
+        prefix = runs / RunName("P01", 1, run).stem
         Path(f"{prefix}_beh.json").write_text(json.dumps(sidecar))
         rows = ["advised_control_mps2" + ("\tsaturated" if beh_saturated is not None else "")]
         for i, u in enumerate(advised):

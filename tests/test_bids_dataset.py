@@ -22,10 +22,11 @@ from hypothesis import given, settings, strategies as st
 from study.cli import main
 from study.errors import InputError
 from study.lab import session as lab_session
-from study.recording.dataset import (BIDS_IGNORED, BIDS_VERSION, DATASET_NAME, DATA_DICTIONARIES, LOCK_NAME, README_FILE, missing_dataset_files, record_participant)
 from study.lab.protocol import load_protocol
-from study.recording.protocol import CONDITIONS
 from study.recording.columns import BEH_COLUMNS, EVENT_COLUMNS
+from study.recording.dataset import (BIDS_IGNORED, BIDS_VERSION, DATA_DICTIONARIES, DATASET_NAME, LOCK_NAME,
+                                     README_FILE, missing_dataset_files, record_participant)
+from study.recording.protocol import CONDITIONS
 
 SCHEMA = bidsschematools.schema.load_schema()
 

@@ -26,6 +26,7 @@ from study.lab.cue import CUES
 from study.lab.inputs import KeyboardInput
 from study.lab.learning import BlockLearning
 from study.lab.planner import DriverModelInUse
+from study.recording.bids import EVENTS, FRAMES, STEP_LOG, RunName
 from study.recording.columns import BEH_COLUMNS
 from study.scenario import load_scenario
 
@@ -63,7 +64,7 @@ def sidecars(folder: Path) -> list[dict]:
 
 
 def steps(folder: Path, run: int) -> pd.DataFrame:
-    return pd.read_csv(folder / f"sub-P03_ses-1_task-ecodrive_run-{run}_beh.tsv", sep="\t")
+    return pd.read_csv(folder / RunName("P03", 1, run).file(STEP_LOG), sep="\t")
 
 
 @pytest.mark.parametrize("name", ["keyboard", "pedal", "perfect"])
@@ -95,7 +96,7 @@ def test_the_followable_marker_lies_within_its_band(sessions, name):
 def test_the_gates_switches_are_events_and_sidecar_entries_alike(sessions):
     for name in ("keyboard", "pedal", "perfect"):
         for run in sidecars(sessions[name]):
-            events = pd.read_csv(sessions[name] / f"sub-P03_ses-1_task-ecodrive_run-{run['run']}_events.tsv",
+            events = pd.read_csv(sessions[name] / RunName("P03", 1, run["run"]).file(EVENTS),
                                  sep="\t")
             switches = events[events["trial_type"] == "personal_model"]
             assert len(switches) == len(run["personal_model_events"])
@@ -156,7 +157,7 @@ def test_the_keyboard_participants_throttle_never_rises_faster_than_the_keys_ram
     assert sidecars(sessions["keyboard"])[0]["keyboard_mode"] == "ramp"
     pressed = 0.0
     for run in (1, 2):
-        frames = pd.read_csv(sessions["keyboard"] / f"sub-P03_ses-1_task-ecodrive_run-{run}_frames.tsv", sep="\t")
+        frames = pd.read_csv(sessions["keyboard"] / RunName("P03", 1, run).file(FRAMES), sep="\t")
         assert frames["throttle"].diff().dropna().max() <= press_per_frame + 1e-5
         pressed = max(pressed, frames["throttle"].max())
     assert pressed > 0

@@ -7,8 +7,7 @@ import pytest
 
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.messages import Observation
-from study.cli import main
-from study.cli import calibrate
+from study.cli import calibrate, main
 from study.lab.calibration import CalibrationError, calibrate_from_samples
 from study.lab.planner import PlannerError, PlannerProcess, PlannerSpec, build_controller
 from study.lab.protocol import load_protocol

@@ -8,16 +8,16 @@ import pandas as pd
 import pytest
 
 from sim.params import VehicleParams
+from study.cli import main
 from study.lab.calibration import (AxisCalibration, DeviceCalibration, calibrate_from_samples, load_calibrations,
                                    save_calibration)
 from study.lab.inputs import KeyboardInput, Pedals, applied_control, pedals_for
 from study.lab.protocol import load_protocol
-from study.recording.protocol import Block, Protocol, participant_number, williams_order
 from study.recording.bids import run_folder, session_folder
 from study.recording.columns import BEH_COLUMNS
+from study.recording.protocol import Block, Protocol, participant_number, williams_order
 from study.recording.recorder import RunRecorder, next_run_number
 from study.recording.recover import recover
-from study.cli import main
 
 VEHICLE = VehicleParams()
 

@@ -23,11 +23,12 @@ from drivermodel.profile import load_profile
 from study.cli import main
 from study.lab import session as lab_session
 from study.lab.hud import Hud
-from study.lab.live import BlockDrive, LiveSettings
 from study.lab.inputs import Pedals
+from study.lab.live import BlockDrive, LiveSettings
 from study.lab.protocol import load_protocol
-from study.recording.protocol import Block
+from study.recording.bids import STEP_LOG, RunName
 from study.recording.columns import BEH_COLUMNS, FRAME_COLUMNS
+from study.recording.protocol import Block
 from study.recording.recorder import RunRecorder
 from study.scenario import load_scenario, with_overrides
 
@@ -110,7 +111,7 @@ def test_the_estimator_counts_transitions_only_within_each_block(session):
     sidecars = runs(folder)
     expected = np.zeros((5, 5))
     for sidecar in sidecars:
-        beh = folder / f"sub-P04_ses-1_task-ecodrive_run-{sidecar['run']}_beh.tsv"
+        beh = folder / RunName("P04", 1, sidecar["run"]).file(STEP_LOG)
         expected += within_block_transitions(beh, 5)
         np.testing.assert_array_equal(sidecar["profile_after"]["counts"], expected)
     for earlier, later in zip(sidecars, sidecars[1:]):
@@ -121,7 +122,7 @@ def test_the_profile_is_fitted_from_this_sessions_advised_experimental_blocks_on
     out, _ = session
     folder = out / "sub-P04" / "ses-1" / "beh"
     profile = load_profile(folder / "sub-P04_ses-1_profile.json")
-    assert profile.sources == [str(folder / f"sub-P04_ses-1_task-ecodrive_run-{r}_beh.tsv") for r in (2, 3, 4)]
+    assert profile.sources == [str(folder / RunName("P04", 1, r).file(STEP_LOG)) for r in (2, 3, 4)]
     counts = sum(within_block_transitions(Path(source), 5) for source in profile.sources)
     np.testing.assert_array_equal(profile.counts, counts)
 
@@ -143,7 +144,7 @@ def test_a_second_session_run_never_overwrites_the_first(session):
     assert len(runs(folder)) == 8
     assert [s["position"] for s in runs(folder) if s["run"] > 4] == [0, 1, 2, 3]  # a new session's order
     second = load_profile(folder / "sub-P04_ses-1_profile-2.json")  # from this invocation's blocks only
-    assert second.sources == [str(folder / f"sub-P04_ses-1_task-ecodrive_run-{r}_beh.tsv") for r in (6, 7, 8)]
+    assert second.sources == [str(folder / RunName("P04", 1, r).file(STEP_LOG)) for r in (6, 7, 8)]
 
 
 class UnpluggedSource:

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from study.cli import main
+from study.recording.bids import EVENTS, SIDECAR, STEP_LOG, RunName, run_folder, session_folder
 from study.recording.dataset import record_participant
-from study.recording.bids import run_folder, session_folder
 from study.recording.files import probe_run
 from study.recording.recorder import RunRecorder
 from study.recording.recover import recover
@@ -37,7 +37,7 @@ def test_recover_skips_a_live_headless_session_and_recovers_it_after_a_sigkill(t
     process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     folder = tmp_path / "sub-P1" / "ses-1" / "beh"
     sidecar = folder / "sub-P1_ses-1_task-ecodrive_run-1_beh.json"
-    beh, events = (folder / f"sub-P1_ses-1_task-ecodrive_run-1_{kind}.tsv" for kind in ("beh", "events"))
+    beh, events = (folder / RunName("P1", 1, 1).file(suffix) for suffix in (STEP_LOG, EVENTS))
     try:
         deadline = time.monotonic() + 60
         while not (sidecar.exists() and beh.exists() and beh.read_text().count("\n") >= 3):
@@ -89,9 +89,9 @@ def interrupted_run(root: Path, run: int = 1, older_layout: bool = False) -> Pat
     recorder.beh({"onset_s": 0.0, "error_mps2": 0.1})
     recorder.sync()
     del recorder
-    with open(folder / f"sub-P5_ses-1_task-ecodrive_run-{run}_beh.tsv", "a", encoding="utf-8") as handle:
+    with open(folder / RunName("P5", 1, run).file(STEP_LOG), "a", encoding="utf-8") as handle:
         handle.write("0.5\tb")  # the crash cut this line
-    return folder / f"sub-P5_ses-1_task-ecodrive_run-{run}_beh.json"
+    return folder / RunName("P5", 1, run).file(SIDECAR)
 
 
 def test_recover_closes_the_interrupted_runs_of_a_session_folder_in_the_older_layout_and_in_beh(tmp_path, capsys):

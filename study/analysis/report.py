@@ -15,12 +15,11 @@ import numpy as np
 import pandas as pd
 
 from study.analysis import figures as analysis_figures
-from study.analysis.checks import (Check, all_checks, count, estimate_of, interval, number, plain, plural, signed,
-                                   text, three, weaknesses)
+from study.analysis.checks import (Check, all_checks, count, estimate_of, interval, number, plain, plural, signed, text,
+                                   three, weaknesses)
 from study.analysis.figures import q_hat_participants
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis, ordered_conditions
-from study.statistics import ranked, verdict
-from study.statistics import Estimate
+from study.statistics import Estimate, ranked, verdict
 
 PHRASES = {"none": "no advice", "passive": "passive advice", "personalised": "personalised advice",
            "paper-smpc": "SMPC advice on the paper's profile"}

@@ -6,8 +6,8 @@ import pygame
 from study.cli._outputs import path_argument
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
-from study.lab.calibration import (DEFAULT_FILE, MAX_DEVICE, CalibrationError, calibrate_from_samples,
-                                   sample_pose, save_calibration)
+from study.lab.calibration import (DEFAULT_FILE, MAX_DEVICE, CalibrationError, calibrate_from_samples, sample_pose,
+                                   save_calibration)
 from study.lab.hud import Hud
 
 

@@ -12,10 +12,10 @@ from drivermodel.fitting import MAX_BINS, fit_profile
 from drivermodel.profile import MAX_DRIVER_ID_CHARS, ProfileError, load_profile, save_profile
 from drivermodel.synthetic import PAPER_TRANSITION
 from sim.validation import InvalidField
-from study.recording.error_logs import input_files, read_runs
-from study.errors import InputError
 from study.cli._outputs import output_file
 from study.cli._subcommand import add_subcommand
+from study.errors import InputError
+from study.recording.error_logs import input_files, read_runs
 
 MAX_PRIOR_STRENGTH = 1e6
 """The most pseudo-observations per row of the prior ``--prior-strength`` accepts."""

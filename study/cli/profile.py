@@ -5,9 +5,9 @@ import json
 import numpy as np
 
 from drivermodel.profile import DriverProfile, ProfileError, load_profile
-from study.errors import InputError
 from study.cli._outputs import output_file
 from study.cli._subcommand import add_subcommand
+from study.errors import InputError
 from study.figures import plot_transition_heatmap
 
 EXAMPLES = """examples:

@@ -3,15 +3,15 @@
 from assist.mpc_controller import MPC_CONTROLLERS
 from sim import software_version
 from sim.files import write_json_atomically
-from study.errors import InputError
 from study.cli._outputs import output_folder
 from study.cli._subcommand import add_subcommand
+from study.errors import InputError
 from study.headless.executor import checked_scheduler, checked_workers, default_workers
 from study.headless.figures import plot_reproduction
 from study.headless.report import build_report
-from study.scenario import load_scenario, scenario_labels, with_overrides
-from study.names import MAX_SEED, checked_name
 from study.headless.tasks import EpisodeFolder, EpisodeTask, collect, run_pending
+from study.names import MAX_SEED, checked_name
+from study.scenario import load_scenario, scenario_labels, with_overrides
 
 MAX_RUNS = 10_000
 """The most paired seeds a reproduction accepts (``--runs``)."""

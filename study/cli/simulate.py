@@ -6,14 +6,14 @@ import sys
 from tqdm import tqdm
 
 from drivermodel.synthetic import DRIVER_KINDS
+from study.cli._outputs import output_folder
+from study.cli._subcommand import add_subcommand
 from study.episodes import run_scenario
 from study.headless.figures import MAX_PANELS, plot_space_time, plot_speeds
-from study.cli._outputs import output_folder
 from study.headless.files import episode_summary, vehicle_table, write_episode
 from study.names import check_seed
 from study.scenario import (CONTROLLER_NAMES, MAX_DURATION_S, MAX_VEHICLE_STEPS, MAX_VEHICLES, MIN_STEP_S,
                             load_scenario, with_overrides)
-from study.cli._subcommand import add_subcommand
 
 EXAMPLES = f"""examples:
   driverloop simulate --scenario paper-1 --out results/paper-1

@@ -8,9 +8,9 @@ from assist.scenario_tree import (FULL_TREE_PATHS, MAX_HORIZON_STEPS, MAX_TREE_P
                                   TreeConfig)
 from drivermodel.profile import ProfileError, load_profile
 from sim.validation import InvalidField
+from study.cli._subcommand import add_subcommand
 from study.errors import InputError
 from study.names import check_seed
-from study.cli._subcommand import add_subcommand
 
 EXAMPLES = """examples:
   driverloop tree --profile paper-scenario-1 --root 2 --horizon 10 --method sampled --seed 0 --json

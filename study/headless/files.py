@@ -10,8 +10,8 @@ from pathlib import Path
 import pandas as pd
 
 from sim import software_version
-from sim.files import write_json_atomically
 from sim.episode import EpisodeResult
+from sim.files import write_json_atomically
 from study.scenario import Scenario
 
 

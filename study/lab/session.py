@@ -31,17 +31,16 @@ from drivermodel.synthetic import MarkovDriver
 from sim import software_version
 from study.errors import InputError, Terminated, shown
 from study.lab.calibration import load_calibrations
-from study.recording.dataset import record_participant
 from study.lab.hud import Hud
 from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
 from study.lab.planner import PlannerProcess
-from study.recording.protocol import Protocol, participant_number
 from study.recording.bids import profile_stem, run_folder, session_folder
+from study.recording.dataset import record_participant
+from study.recording.protocol import Protocol, participant_number
 from study.recording.recorder import RunRecorder, next_run_number
 from study.scenario import load_scenario, with_overrides
-
 
 SCALED_PARTICIPANTS = ("keyboard", "pedal")
 """Synthetic participants whose errors ``--error-scale`` can enlarge (docs/design.md §12.5)."""

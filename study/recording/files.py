@@ -16,8 +16,7 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
-from sim.files import (FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UnreadableFile, read_bounded,
-                       write_json_atomically)
+from sim.files import FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UnreadableFile, read_bounded, write_json_atomically
 from study.errors import InputError
 from study.recording.bids import SIDECAR, STEP_LOG
 

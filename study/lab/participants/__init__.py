@@ -62,9 +62,8 @@ from study.lab.participants.params import (COMMON_RANGES, KEYBOARD_RANGES, KEYBO
                                            PEDAL_NOISE_STREAM, PEDAL_RANGES, PEDAL_STREAM, KeyboardParticipantParams,
                                            ParticipantParams, PedalParticipantParams, check_error_scale)
 from study.lab.participants.pedal import HOLD_MPS2, STANDSTILL_KMH, PedalParticipant
-from study.lab.participants.perception import (COUNTDOWN_MARGIN_S, NEW_LIGHT_JUMP_M, RELEASE_MARGIN_S,
-                                               RELEASE_MIN_KMH, DelayedDisplay, LightRule, approach_band_kmh,
-                                               target_band_kmh)
+from study.lab.participants.perception import (COUNTDOWN_MARGIN_S, NEW_LIGHT_JUMP_M, RELEASE_MARGIN_S, RELEASE_MIN_KMH,
+                                               DelayedDisplay, LightRule, approach_band_kmh, target_band_kmh)
 
 __all__ = [
     "COMMON_RANGES", "COUNTDOWN_MARGIN_S", "HOLD_MPS2", "KEYBOARD_RANGES", "KEYBOARD_STREAM", "KMH_PER_MPS",
