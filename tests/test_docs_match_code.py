@@ -1,20 +1,47 @@
-"""The documents say what the code does: design citations resolve, shipped data globs match files."""
+"""The documents say what the code does: section citations resolve, shipped data globs match files.
+
+Code and documents cite ``docs/design.md §N`` (the design as built) and
+``docs/recording.md §N`` (the lab recording format's specification); each cited
+section must be a numbered heading of its document.
+"""
 
 import re
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
 CITING = [*(p for folder in ("sim", "drivermodel", "assist", "study", "tests", "bench")
-            for p in (ROOT / folder).rglob("*.py")), *(ROOT / "data").rglob("*.toml"), ROOT / "README.md"]
-CITATION = re.compile(r"docs/design\.md §(\d+(?:\.\d+)?)")
+            for p in (ROOT / folder).rglob("*.py")), *(ROOT / "data").rglob("*.toml"), ROOT / "README.md",
+          *DOCS.glob("*.md")]
+DOCUMENTS = ("design", "recording")
+"""The documents whose sections are cited: ``docs/<name>.md``."""
+CITATION = re.compile(rf"docs/({'|'.join(DOCUMENTS)})\.md`? §(\d+(?:\.\d+)?)")
+"""``docs/<name>.md §<number>``, or in Markdown ```docs/<name>.md` §<number>``; a number may have a
+subsection (``§12.4``)."""
 HEADING = re.compile(r"^#{2,3} (\d+(?:\.\d+)?)\.? ", re.M)
 
 
-def test_every_design_section_cited_exists_in_docs_design_md():
-    sections = set(HEADING.findall((ROOT / "docs" / "design.md").read_text()))
-    missing = [f"{path.relative_to(ROOT)}: §{number}" for path in CITING
-               for number in CITATION.findall(path.read_text()) if number not in sections]
+def sections(document: str) -> set[str]:
+    """The numbers of ``docs/<document>.md``'s numbered headings (``## 4. Files``, ``### 12.4 BIDS ...``)."""
+    return set(HEADING.findall((DOCS / f"{document}.md").read_text()))
+
+
+def citations(document: str) -> list[tuple[Path, str]]:
+    """Every (file, section number) that cites ``docs/<document>.md``."""
+    return [(path, number) for path in CITING for cited, number in CITATION.findall(path.read_text())
+            if cited == document]
+
+
+@pytest.mark.parametrize("document", DOCUMENTS)
+def test_every_section_cited_exists_in_its_document(document):
+    found = sections(document)
+    cited = citations(document)
+    assert cited, f"nothing cites docs/{document}.md by section: is CITATION still right?"
+    missing = [f"{path.relative_to(ROOT)}: docs/{document}.md §{number}" for path, number in cited
+               if number not in found]
     assert not missing, missing
 
 

@@ -1,9 +1,9 @@
 """Every run of a lab study, read from a recordings root (docs/design.md §12.1).
 
-:func:`read_study` finds the runs ``sub-<id>/ses-<n>/[beh/]sub-<id>_ses-<n>_task-<t>_run-<r>_beh.json``
-with their ``_beh.tsv`` and makes one row per run of :data:`RUN_COLUMNS`. It only
+:func:`read_study` finds every run of a recordings root (its files: docs/recording.md §2)
+and makes one row per run of :data:`RUN_COLUMNS` from its sidecar and step log. It only
 reads: a crashed run is read as it stands (``driverloop recover`` closes it), and a live
-run (its recorder holds the run's lock, docs/design.md §4) is listed and warned of.
+run (its recorder holds the run's lock, docs/recording.md §4) is listed and warned of.
 
 Where a value comes from:
 

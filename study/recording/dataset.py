@@ -1,36 +1,11 @@
 """The BIDS dataset files at a recordings root (docs/recording.md §5).
 
-``driverloop session`` records runs in ``sub-<id>/ses-<n>/beh/`` (:mod:`study.recording.recorder`);
-at the start of every session, before its first run is opened, :func:`record_participant`
-creates or updates the files that make the root a BIDS dataset:
-
-* ``dataset_description.json``: ``Name``, ``BIDSVersion``, ``DatasetType`` and
-  ``GeneratedBy`` (driverloop and the newest version that recorded). Written whole
-  once; afterwards only driverloop's ``GeneratedBy`` entry is touched, so a
-  researcher's edits of other keys (authors, licence, ...) are kept.
-* ``participants.tsv``: ``participant_id`` (``sub-<label>``) and ``group`` (the
-  counterbalancing group), one row per participant, sorted by label (``sub-P2`` before
-  ``sub-P10``). A participant already listed keeps their row, and columns a researcher
-  added are kept (``n/a`` for new rows). Nothing else about a participant is written:
-  no names, only the label.
-* ``participants.json``: the columns' descriptions.
-* ``task-ecodrive_beh.json`` and ``task-ecodrive_events.json``: the data dictionaries
-  of the runs' step logs and events (:data:`study.recording.columns.BEH_COLUMN_DESCRIPTIONS`,
-  :data:`~study.recording.columns.EVENT_COLUMN_DESCRIPTIONS`), the first with the task's
-  ``TaskName`` and ``TaskDescription``, which BIDS's inheritance applies to every run
-  (a run's sidecar has the last word). Like ``participants.json``, a key a researcher
-  edited is kept and only missing ones are added.
-* ``README.md``: a stub naming the task, the layout and how to analyse it, written
-  only if the root has no README of any kind.
-* ``.bidsignore``: the files driverloop writes that BIDS does not define
-  (:data:`BIDS_IGNORED`); patterns a researcher added are kept.
-
-Every file is replaced atomically (:func:`sim.files.write_text_atomically`), and the
-read-modify-write holds an exclusive ``flock`` on :data:`LOCK_NAME` at the root, so
-that sessions recording at the same time on one root never lose each other's rows.
-Everything is read and checked before anything is written: a malformed existing file,
-or a participant listed in another group, is an :class:`InputError` naming the file,
-with nothing recorded.
+:func:`record_participant` creates or updates them at the start of every session, before
+its first run is opened, holding an exclusive ``flock`` on :data:`LOCK_NAME` while it
+reads, checks and only then writes them; what each file holds and which of a
+researcher's edits are kept is specified in docs/recording.md §5. :func:`read_participants`
+reads ``participants.tsv`` for the session and the analysis, and
+:func:`missing_dataset_files` names the files an analysis expects but does not find.
 """
 
 import fcntl

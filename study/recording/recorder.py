@@ -1,13 +1,10 @@
 """Crash-safe recording of one run of a lab session (docs/recording.md §4).
 
-:class:`RunRecorder` writes a run's four files (named by :class:`study.recording.bids.RunName`,
-with the columns of :mod:`study.recording.columns`). Rows are flushed as they are written
-and fsynced at least every :data:`SYNC_EVERY_S`, so a crash loses at most the last
-moment; files are created exclusively, so nothing is ever overwritten: a new run takes
-the next run number (:func:`next_run_number`). The recorder holds an exclusive
-``flock`` on the run's step log from before its sidecar first says ``running`` until
-after it says ``complete`` or ``aborted``; the sidecar names the recording process
-(``recorder_pid``, ``recorder_host``).
+:class:`RunRecorder` writes one run, named by :class:`study.recording.bids.RunName` and
+with the columns of :mod:`study.recording.columns`; :func:`next_run_number` numbers a new
+run and :func:`cell` writes a value as a TSV cell. The files, the sidecar and how they
+survive a crash (exclusive creation, :data:`SYNC_EVERY_S`, the step log's lock) are
+specified in docs/recording.md §4.
 """
 
 import fcntl
