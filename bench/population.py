@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from study.lab.inputs import KEYBOARD_MODES
+from study.lab.inputs import KEYBOARD_MODES  # noqa: F401  (the bench scripts read it from here)
 from study.statistics import BOOTSTRAP_METHOD, Estimate, bootstrap_paired_difference, paired_difference
 
 KINDS = ("keyboard", "pedal")

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+import study.cli.bench as bench_command
 import study.headless.solver_bench as bench
 from assist.mpc_controller import MpcConfig
 from assist.mpc_problem import MpcProblem, ProblemData
@@ -42,7 +43,7 @@ def test_the_previous_multipliers_are_shifted_one_step_like_the_plan():
 
 
 def test_bench_reports_both_warm_starts_and_do_mpc_without_speedups(monkeypatch, capsys):
-    monkeypatch.setattr(bench, "time_do_mpc", lambda states, values: {"scenarios": 25, "median_ms": 100.0,
+    monkeypatch.setattr(bench_command, "time_do_mpc", lambda states, values: {"scenarios": 25, "median_ms": 100.0,
                                                                       "p95_ms": 120.0})
     assert main(["bench", "--problems", "10", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
@@ -70,7 +71,7 @@ def test_bench_refuses_problem_counts_beyond_2000_and_negative_seeds_before_reco
     def record_problems(count, seed):
         raise AssertionError("problems were recorded")
 
-    monkeypatch.setattr(bench, "record_problems", record_problems)
+    monkeypatch.setattr(bench_command, "record_problems", record_problems)
     assert main(["bench", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and named in err and "internal error" not in err, err

@@ -32,14 +32,18 @@ COMMANDS = ("simulate", "reproduce", "sweep", "tree", "fit", "profile", "bench",
 ``study.cli.<name>``, with ``add_parser(subparsers)`` and ``run(args)``."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every subcommand (importing them: CasADi, pandas, pygame and the rest)."""
+def build_parser(commands: tuple[str, ...] = COMMANDS) -> argparse.ArgumentParser:
+    """The parser of ``commands`` (importing their modules: CasADi, pandas, pygame and the rest).
+
+    :func:`main` builds only the command it runs, so that ``driverloop recover`` does not
+    import the planner; ``driverloop --help`` builds them all.
+    """
     parser = OneLineParser(
         prog="driverloop",
         description="Human-in-the-loop eco-driving studies: SPaT/V2V speed advice, driver-error models, SMPC.")
     parser.add_argument("--version", action="version", version=f"driverloop {software_version()}")
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
-    for name in COMMANDS:
+    for name in commands:
         importlib.import_module(f"study.cli.{name}").add_parser(subparsers)
     return parser
 
@@ -69,7 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     """
     end_on_signals()
     try:
-        args = build_parser().parse_args(joined_negative_values(sys.argv[1:] if argv is None else list(argv)))
+        words = joined_negative_values(sys.argv[1:] if argv is None else list(argv))
+        args = build_parser((words[0],) if words and words[0] in COMMANDS else COMMANDS).parse_args(words)
         return args.run(args)
     except InputError as exc:
         print(f"driverloop: error: {exc}", file=sys.stderr)

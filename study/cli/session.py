@@ -122,7 +122,8 @@ def run(args) -> int:
                         screenshot_dir=args.screenshot, screenshot_every_s=args.screenshot_every,
                         population_profile=protocol.population_profile,
                         planner_settings=protocol.planner_settings, advice=protocol.advice,
-                        preview_s=protocol.preview_s)
+                        preview_s=protocol.preview_s,
+                        render=not args.headless or args.realtime or args.screenshot is not None)
     result = run_session(SessionOptions(
         participant=args.participant, session=args.session, out=out, protocol=protocol,
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,

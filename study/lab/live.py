@@ -69,6 +69,11 @@ class LiveSettings:
         ``followable`` or ``legacy`` (:mod:`study.lab.advice_shown`).
     preview_s : float
         The followable marker's look-ahead.
+    render : bool
+        Draw every frame's pixels. A synthetic participant perceives the frame's
+        :class:`~study.lab.display.Display`, not its pixels, so a headless session that
+        is neither paced in real time nor screenshotted leaves them undrawn: the same
+        recordings, faster (docs/design.md §11.1).
     """
 
     realtime: bool = True
@@ -81,6 +86,7 @@ class LiveSettings:
     noise_seed: int = 0
     advice: str = "followable"
     preview_s: float = 2.0
+    render: bool = True
 
 
 @dataclass(frozen=True)
@@ -354,7 +360,7 @@ class BlockDrive:
         light = self.road.next_light(self.s)
         spat = light.spat(self.t) if light is not None else None
         travelled = self.s - self.start_s
-        self.display = self.hud.draw(HudState(
+        state = HudState(
             block=f"{self.block.name} ({self.block.condition})", condition=self.block.condition,
             remaining_s=self.block.duration_s - self.t, speed_mps=self.v, advised_speed_mps=shown.speed_mps,
             advised_band_low_mps=shown.band_low_mps, advised_band_high_mps=shown.band_high_mps,
@@ -364,7 +370,11 @@ class BlockDrive:
             light_position_m=spat.stop_line_m if spat else None, light_phase=str(spat.phase) if spat else "none",
             light_countdown_s=spat.time_to_change_s if spat else None,
             mpg=miles_per_gallon(travelled, self.fuel_ml) if travelled > 20 else None,
-            notifications=[tuple(n) for n in self.notifications], show_help=self.help_on, paused=self.paused))
+            notifications=[tuple(n) for n in self.notifications], show_help=self.help_on, paused=self.paused)
+        if not self.settings.render:
+            self.display = state.display()
+            return
+        self.display = self.hud.draw(state)
         self.hud.present()
 
     def _measured_control(self, uf: float) -> float:
