@@ -440,13 +440,13 @@ def test_a_sidecar_without_its_condition_is_refused(tmp_path):
     sidecar = write_run(tmp_path, "P01", 1, "practice", "passive", drop=("condition",))
     with pytest.raises(InputError) as error:
         read_study(tmp_path)
-    assert str(error.value) == f"{sidecar}: field condition is missing (expected a string)"
+    assert str(error.value) == f"{sidecar}: field condition is missing (expected a string of at most 64 characters)"
 
 
 def test_a_step_log_larger_than_the_bound_is_refused(tmp_path, monkeypatch):
-    import study.analysis.runs as runs
+    import study.analysis.run_values as run_values
     sidecar = write_run(tmp_path, "P01", 1, "practice", "passive")
-    monkeypatch.setattr(runs, "MAX_TABLE_BYTES", 1000)
+    monkeypatch.setattr(run_values, "MAX_TABLE_BYTES", 1000)
     with pytest.raises(InputError, match="more than 1,000 bytes") as error:
         read_study(tmp_path)
     assert str(error.value).startswith(str(sidecar).replace("_beh.json", "_beh.tsv"))

@@ -1,51 +1,119 @@
 """Writing a lab study's analysis: its tables, figures and report, and what is printed of it.
 
-Every table is TSV with ``n/a`` for NaN (:func:`tsv_text`); every file is replaced
-atomically (:mod:`sim.files`). ``--json`` prints :func:`json_document`, the summary
+Every table is TSV with ``n/a`` for NaN (:func:`tsv_text`). The whole result is written
+beside ``--out`` and put in place at the end (:func:`publish`), with a manifest naming
+every file it wrote, so that ``--overwrite`` replaces only an earlier analysis's files. ``--json`` prints :func:`json_document`, the summary
 :func:`summary_lines` (docs/design.md §12).
 """
 
+import contextlib
+import json
 import math
+import os
+import shutil
+import signal
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from sim.files import write_text_atomically
+from sim.files import write_json_atomically, write_text_atomically
 from study.analysis.checks import Check, all_checks, flags, signed, weaknesses
 from study.analysis.figures import draw_figures
 from study.analysis.report import build_report
 
-RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "report.md")
+RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "report.md",
+           "manifest.json")
 """The files ``analyze`` writes into ``--out`` (and ``figures/``); any of them there is an earlier result."""
 FIGURES = "figures"
+MANIFEST = "manifest.json"
+"""The list of every file an analysis wrote (relative to ``--out``): what ``--overwrite`` replaces."""
+LEGACY_FIGURES = ("figures/mpg_by_participant.png", "figures/condition_means.png", "figures/mpg_by_position.png",
+                  "figures/q_hat/*.png")
+"""What an analysis written before the manifest drew (its figures, by name)."""
+STAGING = ".{name}.analyze-{pid}"
+"""The temporary folder beside ``--out`` that an analysis is written into first."""
+DEFERRED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
+def write_analysis(study, analysis, out: Path, meta: dict) -> tuple[list[Path], list[Check]]:
+    """Write every table, the figures, ``report.md`` and the manifest of ``analysis`` into ``out``.
 
-def write_analysis(study, analysis, out: Path, meta: dict, overwrite: bool) -> tuple[list[Path], list[Check]]:
-    """Write every table, the figures and ``report.md`` of ``analysis`` into ``out``.
-
-    The figures are drawn first: the tables and the report then mark a whole result.
-    With ``overwrite``, an earlier analysis's figures this one did not draw are removed.
+    The whole result is written into a temporary folder beside ``out`` first and then
+    put in place (:func:`publish`), so that an analysis interrupted while it writes
+    leaves the earlier result, or none, never half of one.
 
     Returns
     -------
     figures : list of Path
-        The figures drawn.
+        The figures drawn, in ``out``.
     found : list of Check
         What weakens the result (:func:`study.analysis.checks.all_checks`), as the report says.
     """
     # runs and contrasts already begin with the contract's columns (RUN_COLUMNS, CONTRAST_COLUMNS)
     tables = {"runs.tsv": study.runs, "conditions.tsv": analysis.conditions, "contrasts.tsv": analysis.contrasts,
               "pairs.tsv": analysis.pairs, "exclusions.tsv": analysis.exclusions}
-    figures = draw_figures(analysis, out / FIGURES)
-    for name, frame in tables.items():
-        write_text_atomically(out / name, tsv_text(frame))
-    if overwrite:
-        remove_stale_figures(out / FIGURES, figures)
-    found = all_checks(analysis)
-    write_text_atomically(out / "report.md", build_report(analysis, figures, meta, found))
+    target = out.resolve()  # a linked --out: written beside where it leads, so that renames stay on its disk
+    staging = _new_staging(target)
+    try:
+        figures = [out / p.relative_to(staging) for p in draw_figures(analysis, staging / FIGURES)]
+        for name, frame in tables.items():
+            write_text_atomically(staging / name, tsv_text(frame))
+        found = all_checks(analysis)
+        write_text_atomically(staging / "report.md", build_report(analysis, figures, meta, found))
+        written = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
+        write_json_atomically(staging / MANIFEST, {"generated_by": "driverloop analyze",
+                                                   "software_version": meta.get("software_version"),
+                                                   "files": sorted([*written, MANIFEST])}, indent=2)
+        publish(staging, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return figures, found
+
+
+def publish(staging: Path, out: Path) -> None:
+    """Put the result in ``staging`` in place as ``out``, replacing only an earlier analysis's files.
+
+    A missing or empty ``out`` is replaced in one rename. Otherwise the earlier
+    analysis's files (as its manifest names them; for an analysis older than the
+    manifest, :data:`RESULTS` and :data:`LEGACY_FIGURES`) are moved aside and the new
+    ones moved in, with SIGINT, SIGTERM and SIGHUP held until every rename is done; a
+    researcher's own files in ``out`` are never touched.
+    """
+    with _deferred_signals():
+        if out.is_dir() and not out.is_symlink() and not any(out.iterdir()):
+            out.rmdir()
+        if not out.exists():
+            os.rename(staging, out)
+            return
+        aside = staging.with_name(staging.name + ".earlier")
+        for relative in earlier_result(out):
+            (aside / relative).parent.mkdir(parents=True, exist_ok=True)
+            os.rename(out / relative, aside / relative)
+        for path in sorted(p for p in staging.rglob("*") if p.is_file()):
+            target = out / path.relative_to(staging)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(path, target)
+        shutil.rmtree(aside, ignore_errors=True)
+        for folder in (out / FIGURES / "q_hat", out / FIGURES):  # an earlier analysis's folders, if now empty
+            with contextlib.suppress(OSError):
+                folder.rmdir()
+
+
+def earlier_result(out: Path) -> list[Path]:
+    """The files of the analysis in ``out``, relative to it: its manifest's, else the older layout's."""
+    manifest = out / MANIFEST
+    try:
+        listed = json.loads(manifest.read_text(encoding="utf-8"))["files"] if manifest.is_file() else None
+    except (OSError, ValueError, KeyError, TypeError):
+        listed = None
+    if isinstance(listed, list) and all(isinstance(f, str) for f in listed):
+        inside = [Path(f) for f in listed if not Path(f).is_absolute() and ".." not in Path(f).parts]
+        return [f for f in inside if (out / f).is_file()]
+    if not any((out / name).is_file() for name in RESULTS):
+        return []  # not an analysis: nothing in it is ours
+    names = [*RESULTS, *LEGACY_FIGURES]
+    return sorted({p.relative_to(out) for name in names for p in out.glob(name) if p.is_file()})
 
 
 def tsv_text(frame: pd.DataFrame) -> str:
@@ -53,12 +121,36 @@ def tsv_text(frame: pd.DataFrame) -> str:
     return frame.to_csv(sep="\t", index=False, na_rep="n/a", float_format="%.6g", lineterminator="\n")
 
 
-def remove_stale_figures(folder: Path, written: list[Path]) -> None:
-    """An earlier analysis's figures that this one did not draw (a participant no longer there)."""
-    kept = {Path(p).resolve() for p in written}
-    for path in [*folder.glob("*.png"), *folder.glob("*/*.png")]:
-        if path.resolve() not in kept:
-            path.unlink(missing_ok=True)
+def _new_staging(out: Path) -> Path:
+    """A new temporary folder beside ``out``; the ones that analyses killed outright left are removed."""
+    for stale in out.parent.glob(STAGING.format(name=out.name, pid="*")):
+        pid = stale.name.rsplit("-", 1)[-1].split(".")[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(stale, ignore_errors=True)
+    staging = out.parent / STAGING.format(name=out.name, pid=os.getpid())
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    return staging
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+@contextlib.contextmanager
+def _deferred_signals():
+    """Hold SIGINT, SIGTERM and SIGHUP for the block's duration; one that came meanwhile arrives after it."""
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, DEFERRED_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 # -- what is printed -------------------------------------------------------------------

@@ -271,7 +271,11 @@ def draw_figures(analysis: StudyAnalysis, folder: Path) -> list[Path]:
         The three summary figures, then one Q-hat figure per participant drawn
         (:func:`q_hat_participants`).
     """
-    folder = Path(folder)
+    with plt.rc_context({"text.parse_math": False}):  # names from the recordings are text, never mathtext
+        return _draw_figures(analysis, Path(folder))
+
+
+def _draw_figures(analysis: StudyAnalysis, folder: Path) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     paths = [plot_mpg_by_participant(analysis, folder / "mpg_by_participant.png"),
              plot_condition_means(analysis, folder / "condition_means.png"),

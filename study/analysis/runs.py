@@ -33,9 +33,6 @@ whether its scenarios still load. A protocol that is gone, does not read, or who
 are read as they stand.
 """
 
-import csv
-import io
-import json
 import math
 import re
 from collections import Counter
@@ -45,15 +42,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from sim.fuel import miles_per_gallon
+from driverloop_data import resource
 from drivermodel.fitting import MAX_BINS
+from sim.fuel import miles_per_gallon
+from study.analysis.run_values import Fields, check_step_log, is_number, read_steps, shown_value
 from study.configfile import build, read_toml
 from study.errors import InputError
-from driverloop_data import resource
 from study.recording.bids import RUN_FILE_FORM, SIDECAR, RunName, find_runs
 from study.recording.dataset import NOT_APPLICABLE, PARTICIPANTS_FILE, missing_dataset_files, read_participants
 from study.recording.files import MAX_SIDECAR_BYTES, MAX_TABLE_BYTES, probe_run, read_sidecar
 from study.recording.protocol import Protocol
+from study.recording.recover import ORPHAN_ADVICE
 
 RUN_COLUMNS = (
     "participant", "session", "run", "block", "condition", "group", "position", "practice", "scenario", "seed",
@@ -84,10 +83,6 @@ EXTRA_COLUMNS = ("results_source",)
 """After :data:`RUN_COLUMNS`: where ``distance_m``, ``fuel_ml`` and ``mpg`` come from
 (``sidecar``, ``beh.tsv`` for a run closed without results, or NaN when neither has them)."""
 STATUSES = ("complete", "aborted", "running")
-STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
-"""The step log's columns read; each is a number or ``n/a`` on every row."""
-OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
-"""Read when present (older step logs lack ``saturated``)."""
 DEFAULT_PROTOCOL = "default"
 """The ``protocol_source`` of a session run with the shipped protocol."""
 SHIPPED_PROTOCOL = "protocols/default.toml"
@@ -97,8 +92,6 @@ PRACTICE_BLOCK = "practice"
 """The practice block's name when a run's protocol does not load (the shipped protocol's)."""
 _INTS = ("session", "run", "steps")
 _NULLABLE_INTS = ("group", "position", "seed", "red_violations", "collisions", "late_solves", "dropped_frames")
-_EXPECTED = {"int": "an integer", "count": "an integer >= 0", "number": "a finite number", "text": "a string",
-             "flag": "true or false"}
 
 
 @dataclass(frozen=True)
@@ -200,7 +193,8 @@ def _find_runs(root: Path) -> list[Path]:
     runs = find_runs(root)
     for run in runs:
         if not run.has(SIDECAR):
-            raise InputError(f"{run.step_log}: the run's sidecar is missing (expected {run.sidecar.name} beside it)")
+            raise InputError(f"{run.step_log}: the run's sidecar is missing (expected {run.sidecar.name} beside it): "
+                             f"{ORPHAN_ADVICE}")
     return [run.sidecar for run in runs]
 
 
@@ -222,20 +216,20 @@ def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
     participant, session, run = _entities(path)
     sidecar = _sidecar(path)
     table = Path(str(path)[: -len("_beh.json")] + "_beh.tsv")
-    _check_table(table)
+    check_step_log(table)
     notes, state = [], "closed"
     if sidecar.get("status") == "running":
         state, sidecar, steps = _read_running(path, table)
     else:
-        steps = _read_steps(table, running=False)
-    get = _Fields(path, sidecar)
+        steps = read_steps(table, running=False)
+    get = Fields(path, sidecar)
     for name, value, kind in (("participant", participant, "text"), ("session", session, "int"),
                               ("run", run, "int")):
         if get(name, kind) not in (None, value):
-            raise InputError(f"{path}: field {name} is {_shown(sidecar[name])}, but the file name says {value}")
+            raise InputError(f"{path}: field {name} is {shown_value(sidecar[name])}, but the file name says {value}")
     status = get("status", "text", required=True)
     if status not in STATUSES:
-        raise InputError(f"{path}: field status is {_shown(status)}, expected one of {', '.join(STATUSES)}")
+        raise InputError(f"{path}: field status is {shown_value(status)}, expected one of {', '.join(STATUSES)}")
     if state == "live":
         notes.append(f"{path}: a live run (still being recorded by pid {sidecar.get('recorder_pid', '?')}): "
                      "listed as running and left alone; analyze again when its session has ended")
@@ -275,39 +269,10 @@ def _read_running(path: Path, table: Path) -> tuple[str, dict, pd.DataFrame]:
     ``interrupted`` (or ``closed`` if it closed meanwhile), read under a shared lock
     (:func:`study.recording.files.probe_run`)."""
     with probe_run(path, exclusive=False, max_bytes=MAX_SIDECAR_BYTES) as (state, sidecar):
-        return state, sidecar, _read_steps(table, running=state != "closed")
+        return state, sidecar, read_steps(table, running=state != "closed")
 
 
-class _Fields:
-    """A sidecar's fields, type-checked: InputError naming the file and the field."""
-
-    def __init__(self, path: Path, sidecar: dict):
-        self.path, self.sidecar = path, sidecar
-
-    def __call__(self, name: str, kind: str, required: bool = False):
-        value = self.sidecar.get(name)
-        if value is None:
-            if required:
-                raise InputError(f"{self.path}: field {name} is missing (expected {_EXPECTED[kind]})")
-            return None
-        integer = isinstance(value, int) and not isinstance(value, bool)
-        ok = {"int": integer, "count": integer and value >= 0, "text": isinstance(value, str),
-              "flag": isinstance(value, bool), "number": _is_number(value)}[kind]
-        if not ok:
-            raise InputError(f"{self.path}: field {name} is {_shown(value)}, expected {_EXPECTED[kind]}")
-        return value
-
-    def or_else(self, name: str, kind: str, compute):
-        """The field if the sidecar has it (``null``: undefined), else ``compute()``."""
-        return self(name, kind) if name in self.sidecar else compute()
-
-
-def _shown(value) -> str:
-    text = json.dumps(value, default=str)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _results(get: _Fields, steps: pd.DataFrame) -> dict:
+def _results(get: Fields, steps: pd.DataFrame) -> dict:
     """distance_m, fuel_ml, mpg and their source: the sidecar's, else the step log's."""
     if "distance_m" in get.sidecar and "fuel_ml" in get.sidecar:
         distance, fuel, mpg = get("distance_m", "number"), get("fuel_ml", "number"), get("mpg", "number")
@@ -339,7 +304,7 @@ def _input(path: Path, value) -> str | None:
     if value is None or isinstance(value, str):
         return value
     if not isinstance(value, dict):
-        raise InputError(f"{path}: field input is {_shown(value)}, expected an object or a string")
+        raise InputError(f"{path}: field input is {shown_value(value)}, expected an object or a string")
     words = [str(value[k]) for k in ("device", "driver", "name", "mode") if isinstance(value.get(k), str)]
     mode = value.get("keyboard_mode")
     return " ".join(words) + (f" ({mode})" if isinstance(mode, str) else "")
@@ -351,31 +316,21 @@ def _profile(path: Path, sidecar: dict, name: str) -> tuple[np.ndarray | None, t
     if profile is None:
         return None, ()
     if not isinstance(profile, dict):
-        raise InputError(f"{path}: field {name} is {_shown(profile)}, expected an object with Q and bins_mps2")
+        raise InputError(f"{path}: field {name} is {shown_value(profile)}, expected an object with Q and bins_mps2")
     bins = profile.get("bins_mps2", [])
-    if not (isinstance(bins, list) and len(bins) <= MAX_BINS and all(_is_number(b) for b in bins)):
-        raise InputError(f"{path}: field {name}.bins_mps2 is {_shown(bins)}, expected a list of at most {MAX_BINS} finite numbers")
+    if not (isinstance(bins, list) and len(bins) <= MAX_BINS and all(is_number(b) for b in bins)):
+        raise InputError(f"{path}: field {name}.bins_mps2 is {shown_value(bins)}, expected a list of at most {MAX_BINS} finite numbers")
     q = profile.get("Q")
     if q is None:
         return None, tuple(float(b) for b in bins)
     n = len(q) if isinstance(q, list) else 0
     if n > MAX_BINS:
         raise InputError(f"{path}: field {name}.Q has {n} bins, more than the {MAX_BINS} a profile may have")
-    if not (n and all(isinstance(r, list) and len(r) == n and all(_is_number(x) for x in r) for r in q)):
-        raise InputError(f"{path}: field {name}.Q is {_shown(q)}, expected a square matrix of finite numbers")
+    if not (n and all(isinstance(r, list) and len(r) == n and all(is_number(x) for x in r) for r in q)):
+        raise InputError(f"{path}: field {name}.Q is {shown_value(q)}, expected a square matrix of finite numbers")
     if bins and len(bins) != n:
         raise InputError(f"{path}: field {name}.Q is {n}x{n}, but its bins_mps2 has {len(bins)} values")
     return np.array(q, dtype=float), tuple(float(b) for b in bins)
-
-
-def _is_number(x) -> bool:
-    """A finite JSON number (an integer too large for a float is not)."""
-    if isinstance(x, bool) or not isinstance(x, (int, float)):
-        return False
-    try:
-        return math.isfinite(float(x))
-    except OverflowError:
-        return False
 
 
 def q_max_row_change(before: np.ndarray | None, after: np.ndarray | None, bins_before_mps2: tuple[float, ...],
@@ -388,63 +343,6 @@ def q_max_row_change(before: np.ndarray | None, after: np.ndarray | None, bins_b
                                                                         rtol=0.0, atol=1e-12):
         return math.nan
     return float(0.5 * np.abs(after - before).sum(axis=1).max())
-
-
-# -- the step log ----------------------------------------------------------------------
-def _check_table(path: Path) -> None:
-    if not (path.exists() or path.is_symlink()):
-        raise InputError(f"{path}: the run's step log is missing (its sidecar is there)")
-    if not path.is_file():
-        raise InputError(f"{path}: not a run's step log (expected a file, found "
-                         f"{'a folder' if path.is_dir() else 'something else'})")
-
-
-def _read_steps(path: Path, running: bool) -> pd.DataFrame:
-    """The step log's columns read (:data:`STEP_COLUMNS`, and :data:`OPTIONAL_STEP_COLUMNS`
-    present), as numbers. A running run's unfinished last line is left out; an empty file
-    (a crash before its header) has no steps."""
-    try:
-        with open(path, "rb") as handle:
-            data = handle.read(MAX_TABLE_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"{path}: the run's step log cannot be read ({exc.strerror or exc})") from None
-    if len(data) > MAX_TABLE_BYTES:
-        raise InputError(f"{path}: more than {MAX_TABLE_BYTES:,} bytes, the largest step log analyze reads")
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a step log (not UTF-8 text, at byte {exc.start})") from None
-    if running and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]  # the line being written (or cut off by the crash)
-    lines = text.split("\n")
-    if lines[-1] == "":
-        lines.pop()
-    if not lines:
-        return pd.DataFrame({c: pd.Series(dtype=float) for c in STEP_COLUMNS})
-    header = lines[0].rstrip("\r").split("\t")
-    missing = [c for c in STEP_COLUMNS if c not in header]
-    if missing:
-        raise InputError(f"{path}: not a step log (its header lacks {', '.join(missing)}; expected driverloop's "
-                         "tab-separated columns onset_s, block, condition, step, position_m, ...)")
-    if len(set(header)) < len(header):
-        repeated = next(c for c in header if header.count(c) > 1)
-        raise InputError(f"{path}: not a step log (its header names {repeated} twice)")
-    for number, line in enumerate(lines[1:], start=2):
-        fields = line.count("\t") + 1
-        if fields != len(header):
-            raise InputError(f"{path}: line {number} has {fields} fields, its header {len(header)} (a ragged row)")
-    used = [c for c in (*STEP_COLUMNS, *OPTIONAL_STEP_COLUMNS) if c in header]
-    steps = pd.read_csv(io.StringIO("\n".join(lines) + "\n"), sep="\t", usecols=used, dtype=str,
-                        keep_default_na=False, na_values=["n/a", ""], quoting=csv.QUOTE_NONE)
-    for column in used:
-        numbers = pd.to_numeric(steps[column].str.strip(), errors="coerce")
-        bad = steps[column].notna() & ~np.isfinite(numbers.astype(float))
-        if bad.any():
-            index = int(np.flatnonzero(bad.to_numpy())[0])
-            raise InputError(f"{path}: line {index + 2}, column {column}: {_shown(steps[column].iloc[index])} is "
-                             "not a number (expected a finite number or n/a)")
-        steps[column] = numbers.astype(float)
-    return steps
 
 
 # -- the study -------------------------------------------------------------------------

@@ -58,9 +58,9 @@ def run(args) -> int:
         recordings, a recording is missing or malformed, or a ``--contrast`` names a
         condition the study lacks: nothing is written.
     """
-    output_folder(args.out, "--out", results=RESULTS, overwrite=args.overwrite, create=False)
     root = Path(args.lab_dir)
-    _check_apart(root, Path(args.out))
+    _check_apart(root, Path(args.out))  # first: the check of --out below probes it by writing
+    output_folder(args.out, "--out", results=RESULTS, overwrite=args.overwrite, create=False)
     study = read_study(root)
     known = sorted(set(study.runs["condition"].dropna()))
     contrasts = list(DEFAULT_CONTRASTS)
@@ -69,10 +69,11 @@ def run(args) -> int:
         if pair not in contrasts:
             contrasts.append(pair)
     analysis = analyze_study(study, tuple(contrasts))
-    out = output_folder(args.out, "--out", results=RESULTS, overwrite=args.overwrite)
+    out = Path(args.out)
+    output_folder(out.parent, "--out", create=True)  # the result is written beside --out, then put in place
     meta = {"root": str(root), "out": str(out), "software_version": software_version(),
             "command": command_line(args)}
-    figures, found = write_analysis(study, analysis, out, meta, args.overwrite)
+    figures, found = write_analysis(study, analysis, out, meta)
     for line in study.warnings:
         print(f"driverloop: warning: {line}", file=sys.stderr)
     written = [out / name for name in RESULTS]

@@ -1,9 +1,11 @@
 """``driverloop recover``: close the runs a crash left open (:func:`study.recording.recover.recover`)."""
 
+import sys
+
 from study.cli._outputs import path_argument
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
-from study.recording.recover import recover
+from study.recording.recover import ORPHAN_ADVICE, recover
 
 
 def add_parser(subparsers) -> None:
@@ -24,6 +26,8 @@ def run(args) -> int:
         print(f"recovered {sidecar} (aborted)")
     for run in result.live:
         print(f"skipped live run {run.sidecar} (still being recorded by {run.recorded_by()})")
+    for orphan in result.orphans:
+        print(f"driverloop: warning: {orphan}: {ORPHAN_ADVICE}", file=sys.stderr)
     if not result.recovered and not result.live:
         print(f"{args.path}: no unfinished runs")
     return 0

@@ -36,10 +36,10 @@ from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
 from study.lab.planner import PlannerProcess
-from study.recording.bids import profile_stem, run_folder, session_folder
+from study.recording.bids import check_run_folder, profile_stem, session_folder
 from study.recording.dataset import record_participant
 from study.recording.protocol import Protocol, participant_number
-from study.recording.recorder import RunRecorder, next_run_number
+from study.recording.recorder import open_next_run
 from study.scenario import load_scenario, with_overrides
 
 SCALED_PARTICIPANTS = ("keyboard", "pedal")
@@ -153,9 +153,9 @@ def run_session(options: SessionOptions) -> SessionResult:
                                   load_scenario(protocol.practice.scenario).world.step_s,
                                   personal=options.live.advice == "followable",
                                   population_name=population.driver_id)
-    record_participant(options.out, options.participant, group, software_version())
+    folder = check_run_folder(options.out, options.participant, options.session)
     session_dir = session_folder(options.out, options.participant, options.session)
-    folder = run_folder(options.out, options.participant, options.session)
+    record_participant(options.out, options.participant, group, software_version())
     hud = Hud(options.window, options.fullscreen)
     planner = PlannerProcess()
     stop = {"now": False}
@@ -164,10 +164,10 @@ def run_session(options: SessionOptions) -> SessionResult:
         for index, block in enumerate(blocks):
             scenario = with_overrides(load_scenario(block.scenario), vehicles=1)
             source = make_source(options, block, scenario, number)
-            run = next_run_number(session_dir)  # after every run of the session, older layout's included
             learner.end_run()  # transitions are counted within a block, never across its start
             drive = None
-            recorder = open_run = RunRecorder(folder, options.participant, options.session, run, {
+            # after every run of the session (older layout's included), and after a session recording beside it
+            recorder = open_run = open_next_run(folder, session_dir, options.participant, options.session, {
                 "block": block.name, "condition": block.condition, "position": index, "practice": index == 0,
                 "group": group, "participant_number": number,
                 "protocol": protocol.name, "protocol_source": options.protocol_source, "scenario": block.scenario,
@@ -197,7 +197,7 @@ def run_session(options: SessionOptions) -> SessionResult:
             open_run = None
             results.append(result)
             if index > 0 and result.bins.size >= 2:  # an experimental block that gave advice
-                fitted.append((result.bins, f"{recorder.prefix}_beh.tsv"))
+                fitted.append((result.bins, str(recorder.step_log)))
             if result.status != "complete":
                 ended_early = f"in block {block.name}"
                 break
@@ -368,7 +368,13 @@ def _write_profile(folder: Path, options: SessionOptions, population, strength: 
                                       "bins_source": learner.bins_source, "advice": options.live.advice})
     base = folder / profile_stem(options.participant, options.session)
     path, k = Path(f"{base}.json"), 2
-    while path.exists() or (folder.parent / path.name).exists():
+    while True:  # the name reserved by creating it exclusively: a session beside this one takes another
+        if not (folder.parent / path.name).exists():
+            try:
+                open(path, "x").close()
+                break
+            except FileExistsError:
+                pass
         path, k = Path(f"{base}-{k}.json"), k + 1
     return save_profile(profile, path)
 

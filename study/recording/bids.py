@@ -100,6 +100,26 @@ def run_folder(root: Path, participant: str, session: int) -> Path:
     return session_folder(root, participant, session) / DATATYPE
 
 
+def check_run_folder(root: Path, participant: str, session: int) -> Path:
+    """The run folder of a session (:func:`run_folder`), if every part of it that exists is a folder.
+
+    Checked before anything of a session is written: a file where ``sub-<id>``,
+    ``ses-<n>`` or ``beh`` should be would otherwise fail the first run, after the
+    dataset's files had been written.
+
+    Raises
+    ------
+    InputError
+        Naming the first part that is not a folder.
+    """
+    folder = run_folder(root, participant, session)
+    for part in (Path(root), folder.parent.parent, folder.parent, folder):
+        if (part.exists() or part.is_symlink()) and not part.is_dir():
+            raise InputError(f"{part}: a file is in the way (expected a folder, for the runs in {folder}); "
+                             "nothing was recorded")
+    return folder
+
+
 def profile_stem(participant: str, session: int) -> str:
     """``sub-<id>_ses-<n>_profile``: the session's fitted profiles are ``<stem>.json``, ``<stem>-2.json`` ..."""
     return f"sub-{participant}_ses-{session}_profile"

@@ -1,8 +1,9 @@
 """The BIDS dataset files at a recordings root (docs/recording.md §5).
 
 :func:`record_participant` creates or updates them at the start of every session, before
-its first run is opened, holding an exclusive ``flock`` on :data:`LOCK_NAME` while it
-reads, checks and only then writes them; what each file holds and which of a
+its first run is opened, holding an exclusive ``flock`` on the root folder itself while
+it reads, checks and only then writes them (so that a refused session leaves no lock file
+behind); what each file holds and which of a
 researcher's edits are kept is specified in docs/recording.md §5. :func:`read_participants`
 reads ``participants.tsv`` for the session and the analysis, and
 :func:`missing_dataset_files` names the files an analysis expects but does not find.
@@ -42,11 +43,11 @@ README_FILE = "README.md"
 README_NAMES = ("README", "README.md", "README.rst", "README.txt")
 """The names BIDS allows a README under: with any of them present none is written."""
 BIDSIGNORE_FILE = ".bidsignore"
-LOCK_NAME = ".driverloop.lock"
-"""The lock file of :func:`record_participant`: a dotfile, which BIDS tools do not index."""
-BIDS_IGNORED = ("*_frames.tsv", "*_profile*.json", LOCK_NAME)
-"""Files driverloop writes that BIDS does not define: each run's per-frame log, the
-participant's fitted profiles (``_profile.json``, ``_profile-2.json``, ...) and the lock."""
+BIDS_IGNORED = ("*_frames.tsv", "*_profile*.json")
+"""Files driverloop writes that BIDS does not define: each run's per-frame log and the
+participant's fitted profiles (``_profile.json``, ``_profile-2.json``, ...). (Before
+driverloop locked the root folder itself it wrote a lock file, ``.driverloop.lock``, which
+older roots still list here.)"""
 REQUIRED_FILES = (DESCRIPTION_FILE, PARTICIPANTS_FILE)
 """The dataset files an analysis expects at the root (:func:`missing_dataset_files`)."""
 PARTICIPANT_COLUMNS = ("participant_id", "group")
@@ -85,7 +86,7 @@ def record_participant(root: Path, participant: str, group: int, software_versio
     root = Path(root)
     participant_label(participant)
     root.mkdir(parents=True, exist_ok=True)
-    with _locked(root / LOCK_NAME):
+    with _locked(root):
         description_path = root / DESCRIPTION_FILE
         description = _read_json_object(description_path, "dataset description")
         _check_generated_by(description_path, description)
@@ -166,12 +167,12 @@ with their intervals, a report and figures (see `driverloop analyze --help`).
 
 
 @contextmanager
-def _locked(path: Path):
-    """Hold an exclusive ``flock`` on ``path`` (created if missing) for the block's duration."""
+def _locked(folder: Path):
+    """Hold an exclusive ``flock`` on the folder ``folder`` for the block's duration (no file is created)."""
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
     except OSError as exc:
-        raise InputError(f"{path}: cannot lock the dataset's files ({exc.strerror or exc}); "
+        raise InputError(f"{folder}: cannot lock the dataset's files ({exc.strerror or exc}); "
                          "nothing was recorded") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX)

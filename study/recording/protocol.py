@@ -27,6 +27,8 @@ ADVICE_MODES = ("followable", "legacy")
 participant's own bins and response; ``legacy`` shows the speed after one control step
 (Eq. 1) and the cue of applied against advised control, on the population's bins."""
 
+MAX_BLOCKS = 100
+"""The most experimental blocks a protocol may have: a block's position in its session is at most this."""
 MAX_BLOCK_S = 3600.0
 """The longest block (s): an hour of driving, longer than any session a participant can give."""
 MAX_BLOCK_DISTANCE_M = 200_000.0
@@ -126,7 +128,7 @@ class Protocol:
                                          "controller.mpc.weights.advice_change=1.0")
 
     def __post_init__(self):
-        require(len(self.blocks) >= 1, "blocks", "at least one experimental block")
+        require(1 <= len(self.blocks) <= MAX_BLOCKS, "blocks", f"1 to {MAX_BLOCKS} experimental blocks")
         require(self.counterbalance in ("latin", "fixed"), "counterbalance", "latin or fixed", self.counterbalance)
         require(self.prior_strength >= 0, "prior_strength", "a number >= 0", self.prior_strength)
         require(self.lead_vehicle_gap_m >= 0, "lead_vehicle_gap_m", "a number >= 0", self.lead_vehicle_gap_m)

@@ -13,6 +13,7 @@ import socket
 import time
 from pathlib import Path
 
+from study.errors import InputError
 from study.recording.bids import EVENTS, FRAMES, SIDECAR, STEP_LOG, RunName, find_runs
 from study.recording.columns import BEH_COLUMNS, EVENT_COLUMNS, FRAME_COLUMNS
 from study.recording.files import write_sidecar
@@ -26,6 +27,35 @@ def next_run_number(folder: Path) -> int:
     overwritten): given the session folder, runs of the older layout beside ``beh/`` count,
     and so does a step log whose sidecar is missing."""
     return max((run.name.run for run in find_runs(folder) if run.name is not None), default=0) + 1
+
+
+MAX_RUN_ATTEMPTS = 1000
+"""How many run numbers :func:`open_next_run` tries before it gives up."""
+
+
+def open_next_run(folder: Path, session_folder: Path, participant: str, session: int, sidecar: dict) -> "RunRecorder":
+    """A recorder of the session's next run: the next number free when its files are created.
+
+    Sessions of one participant and session may record at once (two computers, a rerun
+    started twice): each takes the lowest number after the session's runs whose files it
+    can create exclusively, so the two get distinct runs and neither fails.
+
+    Parameters
+    ----------
+    folder : Path
+        The run folder (:func:`study.recording.bids.run_folder`).
+    session_folder : Path
+        The session's folder, whose runs (older layout included) the number follows.
+    participant, session, sidecar
+        As for :class:`RunRecorder`.
+    """
+    run = next_run_number(session_folder)
+    for _ in range(MAX_RUN_ATTEMPTS):
+        try:
+            return RunRecorder(folder, participant, session, run, sidecar)
+        except FileExistsError:
+            run += 1
+    raise InputError(f"{folder}: no free run number after {MAX_RUN_ATTEMPTS} tries; nothing was recorded")
 
 
 class RunRecorder:
@@ -49,10 +79,16 @@ class RunRecorder:
         if self.sidecar_path.exists():
             raise FileExistsError(f"{self.sidecar_path} exists: a run is never overwritten")
         self._files = {}
-        for kind, columns in ((STEP_LOG, BEH_COLUMNS), (FRAMES, FRAME_COLUMNS), (EVENTS, EVENT_COLUMNS)):
-            handle = open(folder / self.name.file(kind), "x", encoding="utf-8")  # exclusive: never overwrite
-            handle.write("\t".join(columns) + "\n")
-            self._files[kind] = (handle, columns)
+        try:
+            for kind, columns in ((STEP_LOG, BEH_COLUMNS), (FRAMES, FRAME_COLUMNS), (EVENTS, EVENT_COLUMNS)):
+                handle = open(folder / self.name.file(kind), "x", encoding="utf-8")  # exclusive: never overwrite
+                self._files[kind] = (handle, columns)
+                handle.write("\t".join(columns) + "\n")
+        except FileExistsError:  # another recorder took this run number: leave no part of a run behind
+            for kind, (handle, _) in self._files.items():
+                handle.close()
+                (folder / self.name.file(kind)).unlink(missing_ok=True)
+            raise
         # held until close(), and by the OS only as long as this process lives: recover() reads it as "live"
         fcntl.flock(self._files[STEP_LOG][0].fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         self.sidecar = {"participant": participant, "session": session, "run": run, "status": "running",
@@ -61,6 +97,11 @@ class RunRecorder:
         write_sidecar(self.sidecar_path, self.sidecar)
         self._last_sync = time.monotonic()
         self.rows = 0
+
+    @property
+    def step_log(self) -> Path:
+        """The run's ``_beh.tsv``."""
+        return self.prefix.parent / self.name.file(STEP_LOG)
 
     def beh(self, row: dict) -> None:
         self._write(STEP_LOG, row)
