@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 
 from study.lab.inputs import KEYBOARD_MODES  # noqa: F401  (the bench scripts read it from here)
+from study.recording.bids import SIDECAR, find_runs
 from study.statistics import BOOTSTRAP_METHOD, Estimate, bootstrap_paired_difference, paired_difference
 
 KINDS = ("keyboard", "pedal")
@@ -129,11 +130,12 @@ def block_records(folder: Path) -> list[dict]:
     u(k-1)| of the advised control), the sidecar's ``response_model`` and the drawn
     ``params`` of the participant (``input.params``), each None when absent.
     """
-    paths = sorted(Path(folder).rglob("*_beh.json"), key=lambda p: json.loads(p.read_text())["run"])
+    runs = sorted((r for r in find_runs(Path(folder)) if r.name is not None and r.has(SIDECAR)),
+                  key=lambda r: r.name.run)
     records = []
-    for index, path in enumerate(paths):
-        sidecar = json.loads(path.read_text())
-        beh = pd.read_csv(str(path).replace("_beh.json", "_beh.tsv"), sep="\t", na_values="n/a")
+    for index, run in enumerate(runs):
+        sidecar = json.loads(run.sidecar.read_text())
+        beh = pd.read_csv(run.step_log, sep="\t", na_values="n/a")
         advised = beh["advised_control_mps2"].to_numpy(dtype=float)
         steps = np.abs(np.diff(advised))
         saturated = sidecar.get("saturated_share")
