@@ -74,6 +74,10 @@ class LiveSettings:
         :class:`~study.lab.display.Display`, not its pixels, so a headless session that
         is neither paced in real time nor screenshotted leaves them undrawn: the same
         recordings, faster (docs/design.md §11.1).
+    warm_up : bool
+        Build the planner's problems before each block, for the real-time deadline
+        (:meth:`study.lab.planner.PlannerProcess.configure`); a session that waits for
+        every solve (not ``realtime``) gives the same advice without.
     """
 
     realtime: bool = True
@@ -87,6 +91,7 @@ class LiveSettings:
     advice: str = "followable"
     preview_s: float = 2.0
     render: bool = True
+    warm_up: bool = True
 
 
 @dataclass(frozen=True)
@@ -167,7 +172,8 @@ class BlockDrive:
                            self.block.seed, self.settings.planner_settings,
                            driver_response=self.learning.personalised and self.learning.learner.personal)
         model, response, _ = self.learning.request()
-        planner.configure(spec, self._observation(0, 0.0, self.s, self.v, None, response), model=model)
+        planner.configure(spec, self._observation(0, 0.0, self.s, self.v, None, response), model=model,
+                          warm=self.settings.warm_up)
 
     def _observation(self, step: int, t: float, s: float, v: float, last_error: float | None,
                      response=None) -> Observation:

@@ -161,8 +161,9 @@ class DriverModelInUse:
 def _serve(connection) -> None:
     """The planner process: ``configure`` builds a block's controller, ``plan`` advises.
 
-    ``("configure", spec, (first, model))`` builds and warms up the block's controller,
-    planning with ``model`` from the start when one is given; ``("plan", observation,
+    ``("configure", spec, (first, model, warm))`` builds the block's controller, planning
+    with ``model`` from the start when one is given, and with ``warm`` first builds every
+    problem it may need (:func:`warm_up`); ``("plan", observation,
     model)`` advises, with ``model`` as :meth:`DriverModelInUse.use` takes it.
 
     Ctrl-C is the session's to handle, so it is ignored here; a failure is sent back as
@@ -178,10 +179,11 @@ def _serve(connection) -> None:
             kind, payload, extra = message
             try:
                 if kind == "configure":
-                    first, model = extra
-                    throwaway = build_controller(payload)
-                    DriverModelInUse(throwaway).use(model)
-                    warm_up(throwaway, first, with_response=payload.driver_response)
+                    first, model, warm = extra
+                    if warm:
+                        throwaway = build_controller(payload)
+                        DriverModelInUse(throwaway).use(model)
+                        warm_up(throwaway, first, with_response=payload.driver_response)
                     controller = build_controller(payload)  # it has given no advice yet (the warm-up's is not)
                     in_use = DriverModelInUse(controller)
                     in_use.use(model)
@@ -226,7 +228,8 @@ class PlannerProcess:
     def pid(self) -> int:
         return self._process.pid
 
-    def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0, model=None) -> None:
+    def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0, model=None,
+                  warm: bool = True) -> None:
         """Build the block's controller (and its problems, from ``first``) and wait until it is ready.
 
         Parameters
@@ -238,8 +241,13 @@ class PlannerProcess:
         model : PlanningModel or None
             The driver model to plan with from the start (the participant's bins, chain
             and response); ``None``: the spec's.
+        warm : bool
+            Build every problem the block may need before it starts, so that no solve of a
+            real-time session waits for one to be built (:func:`warm_up`). A session with
+            no deadline (headless, not paced in real time: it waits for every solve) skips
+            it: its problems are built as they are first needed, and the advice is the same.
         """
-        self._connection.send(("configure", spec, (first, model)))
+        self._connection.send(("configure", spec, (first, model, warm)))
         if not self._connection.poll(timeout_s):
             raise PlannerError(f"the planner did not get ready within {timeout_s:g} s")
         if self._receive() != "ready":
