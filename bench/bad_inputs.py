@@ -7,7 +7,9 @@ Builds a corpus of bad inputs (over 400) for every command, across the classes o
 input of issue 11 (sizes that never finish, values that make no sense, output places
 that cannot be written, deeply nested JSON, protocols checked whole, participant ids,
 names that become paths, malformed TOML, malformed tables for ``fit``, flags out of
-range, reruns into recorded results, and argparse's own flag syntax). Each case runs
+range, reruns into recorded results, and argparse's own flag syntax), then issue 12's
+``analysis`` and issue 20's ``holds`` (reproductions of bad recordings, sessions and
+recoveries that must stay refused with nothing changed). Each case runs
 ``driverloop`` as a subprocess in a fresh temporary folder (cwd ``<root>/a/b/c/work``,
 ``TMPDIR=<root>/tmp``) with ``SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy
 MPLBACKEND=Agg``, a timeout, and a cap on its address space, and passes when
@@ -47,6 +49,7 @@ from typing import Callable
 import bad_input_analysis
 import bad_input_files
 import bad_input_flags
+import bad_input_holds
 import bad_input_places
 import bad_input_reruns
 import bad_input_values
@@ -54,19 +57,21 @@ from bad_input_kit import FOLDER, ROOT, Case, grid
 
 
 def corpus() -> list[Case]:
-    """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``.
+    """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``
+    and issue 20's ``holds``.
 
     Returns
     -------
     list of Case
         The cases of ``sizes``, ``nonsense``, ``output``, ``json``, ``protocol``,
         ``participant``, ``names``, ``toml``, ``tables``, ``flags``, ``resume``,
-        ``flag-syntax`` and ``analysis``, in that order.
+        ``flag-syntax``, ``analysis`` and ``holds``, in that order.
     """
     values, places, files, flags = bad_input_values, bad_input_places, bad_input_files, bad_input_flags
     return (values.sizes() + values.nonsense() + places.output() + files.json_profiles() + files.protocols()
             + places.participants() + places.names() + files.tomls() + files.tables() + flags.flags()
-            + bad_input_reruns.reruns() + flags.flag_syntax() + bad_input_analysis.analysis())
+            + bad_input_reruns.reruns() + flags.flag_syntax() + bad_input_analysis.analysis()
+            + bad_input_holds.holds())
 
 
 FIXTURES = {
