@@ -33,7 +33,7 @@ def read_toml(path: Path) -> dict:
     try:
         data = read_bounded(path, MAX_TOML_BYTES)
     except UnreadableFile as exc:
-        raise InputError(f"{path}: {_REFUSED[exc.problem]}".format(detail=exc.detail)) from None
+        raise InputError(f"{path}: " + _REFUSED[exc.problem].format(detail=exc.detail)) from None
     if data.startswith(b"\xef\xbb\xbf"):
         raise InputError(f"{path}: starts with a byte-order mark; save it as UTF-8 without BOM")
     try:

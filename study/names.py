@@ -2,9 +2,9 @@
 
 A name (a scenario's, a variant's, a driver's, a block's, a ``--label``) becomes part
 of file names, so it follows :data:`NAME_PATTERN`: no separator, ``..`` or control
-character can reach a path. A seed is an integer from 0 to :data:`MAX_SEED`, the limit
-every command and file shares (numpy's legacy seeding, which ``RandomState`` takes, is
-32-bit; larger integers would also overflow the 64-bit columns of a recording).
+character can reach a path. A seed is an integer from 0 to :data:`MAX_SEED`, the one limit
+every command and file shares: ``reproduce`` and ``sweep`` had it first, and a larger
+integer would overflow the 64-bit columns of a summary or a recording.
 """
 
 import re

@@ -1,6 +1,7 @@
 """``analyze`` under interruption and odd recordings: the old result or none, and one-line refusals."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -125,3 +126,31 @@ def test_a_condition_in_mathtext_is_drawn_as_plain_text(tmp_path):
             patch_sidecar(path, condition="$$")
     assert analyzed(["analyze", str(root), "--out", str(tmp_path / "out"), "--contrast", "personalised-$$"])[0] == 0
     assert (tmp_path / "out" / "figures" / "condition_means.png").stat().st_size > 0
+
+
+def test_a_failure_while_the_result_is_put_in_place_keeps_the_earlier_result(study, tmp_path, monkeypatch, capsys):
+    root, _, files = study
+    out = tmp_path / "kept"
+    assert main(["analyze", str(root), "--out", str(out)]) == 0
+    before = snapshot(out)
+    real, calls = os.replace, []
+
+    def failing(source, target):
+        if ".analyze-" in str(source) and Path(target).parent.is_relative_to(out):  # putting a result file in place
+            calls.append(target)
+            if len(calls) == 3:
+                raise PermissionError(13, "Permission denied")
+        return real(source, target)
+
+    monkeypatch.setattr(os, "replace", failing)
+    assert main(["analyze", str(root), "--out", str(out), "--overwrite"]) == 2
+    assert "the earlier result is kept" in capsys.readouterr().err and len(calls) == 3
+    assert snapshot(out) == before
+
+
+def test_a_folder_above_two_roots_holds_no_runs_of_its_own(study, tmp_path, capsys):
+    (tmp_path / "roots").mkdir()
+    (tmp_path / "roots" / "a").symlink_to(study[0], target_is_directory=True)
+    write_study(tmp_path / "roots" / "b")
+    assert main(["analyze", str(tmp_path / "roots"), "--out", str(tmp_path / "out")]) == 2
+    assert "no runs" in capsys.readouterr().err

@@ -24,7 +24,7 @@ from study.errors import InputError
 from study.lab import session as lab_session
 from study.lab.protocol import load_protocol
 from study.recording.columns import BEH_COLUMNS, EVENT_COLUMNS
-from study.recording.dataset import (BIDS_IGNORED, BIDS_VERSION, DATA_DICTIONARIES, DATASET_NAME, README_FILE,
+from study.recording.dataset import (BIDS_IGNORED, BIDS_VERSION, DATA_DICTIONARIES, DATASET_NAME, LOCK_NAME, README_FILE,
                                      missing_dataset_files, record_participant)
 from study.recording.protocol import CONDITIONS
 
@@ -37,8 +37,9 @@ def table(root: Path) -> list[list[str]]:
 
 
 def snapshot(root: Path) -> dict[str, bytes]:
-    """Every file under ``root`` and its bytes."""
-    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+    """Every file under ``root`` and its bytes, but the lock file, which records nothing (it stays, empty)."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != LOCK_NAME}
 
 
 def ignored(path: Path, patterns) -> bool:
@@ -78,7 +79,7 @@ def test_the_dataset_files_are_as_readable_as_the_runs_under_the_labs_umask(tmp_
         os.umask(previous)
     modes = {p.name: oct(p.stat().st_mode & 0o777) for p in tmp_path.iterdir()}
     assert modes == {name: oct(0o644) for name in ("dataset_description.json", "participants.tsv", "participants.json",
-                                                   *DATA_DICTIONARIES, README_FILE, ".bidsignore")}
+                                                   *DATA_DICTIONARIES, README_FILE, ".bidsignore", LOCK_NAME)}
 
 
 def test_the_data_dictionaries_describe_every_column_of_the_step_logs_and_events(tmp_path):
@@ -230,7 +231,7 @@ def test_the_researchers_bidsignore_patterns_are_kept(tmp_path):
 
 
 def test_a_session_waits_for_another_sessions_lock_on_the_dataset_files(tmp_path):
-    lock = os.open(tmp_path, os.O_RDONLY | os.O_DIRECTORY)  # the root folder itself is the lock
+    lock = os.open(tmp_path / LOCK_NAME, os.O_RDWR | os.O_CREAT)
     fcntl.flock(lock, fcntl.LOCK_EX)
     recording = threading.Thread(target=record_participant, args=(tmp_path, "P01", 1, "0.1.0"))
     recording.start()

@@ -161,3 +161,36 @@ def test_the_step_log_of_a_crashed_run_keeps_its_whole_lines(tmp_path):
     assert main(["recover", str(tmp_path)]) == 0
     beh = sidecar.with_name(sidecar.name.replace(SIDECAR, STEP_LOG)).read_bytes()
     assert beh.endswith(b"\n") and b"partial-li" not in beh and os.path.getsize(sidecar) > 0
+
+
+def test_recover_refuses_a_step_log_that_is_a_pipe_at_once(tmp_path, capsys):
+    sidecar = crashed_run(tmp_path)
+    step_log = sidecar.with_name(sidecar.name.replace(SIDECAR, STEP_LOG))
+    step_log.unlink()
+    os.mkfifo(step_log)  # opened blocking, it would wait for a writer for ever
+    assert main(["recover", str(tmp_path)]) == 2
+    assert "not a regular file" in capsys.readouterr().err
+
+
+def test_recover_refuses_a_table_that_is_a_broken_link(tmp_path, capsys):
+    sidecar = crashed_run(tmp_path)
+    frames = sidecar.with_name(sidecar.name.replace(SIDECAR, FRAMES))
+    frames.unlink()
+    frames.symlink_to(tmp_path / "gone.tsv")
+    before = snapshot(tmp_path)
+    assert main(["recover", str(tmp_path)]) == 2
+    assert "broken link" in capsys.readouterr().err and snapshot(tmp_path) == before
+
+
+def test_recover_closes_a_run_whose_last_line_was_cut_inside_a_character(tmp_path):
+    sidecar = crashed_run(tmp_path)
+    events = sidecar.with_name(sidecar.name.replace(SIDECAR, EVENTS))
+    with open(events, "ab") as handle:
+        handle.write("0.2\t0\tdevice_lost\tcontrôleur".encode()[:-1])  # the crash cut the ô in two
+    assert main(["recover", str(tmp_path)]) == 0
+    assert events.read_text(encoding="utf-8").splitlines()[-1].split("\t")[2] == "aborted"
+
+
+def test_a_protocol_path_with_braces_is_named_in_one_line(tmp_path, capsys):
+    assert main(session(tmp_path / "lab", tmp_path / "p{1}.toml")) == 2
+    assert "p{1}.toml: no such file" in capsys.readouterr().err

@@ -21,6 +21,7 @@ from sim.files import write_json_atomically, write_text_atomically
 from study.analysis.checks import Check, all_checks, flags, signed, weaknesses
 from study.analysis.figures import draw_figures
 from study.analysis.report import build_report
+from study.errors import InputError
 
 RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "report.md",
            "manifest.json")
@@ -74,27 +75,47 @@ def write_analysis(study, analysis, out: Path, meta: dict) -> tuple[list[Path], 
 def publish(staging: Path, out: Path) -> None:
     """Put the result in ``staging`` in place as ``out``, replacing only an earlier analysis's files.
 
-    A missing or empty ``out`` is replaced in one rename. Otherwise the earlier
-    analysis's files (as its manifest names them; for an analysis older than the
-    manifest, :data:`RESULTS` and :data:`LEGACY_FIGURES`) are moved aside and the new
-    ones moved in, with SIGINT, SIGTERM and SIGHUP held until every rename is done; a
-    researcher's own files in ``out`` are never touched.
+    A missing ``out``, or an empty one beside which the result was staged, is replaced in
+    one rename. Otherwise the earlier analysis's files (as its manifest names them; for
+    an analysis older than the manifest, :data:`RESULTS` and :data:`LEGACY_FIGURES`) are
+    moved aside and the new ones moved in, with SIGINT, SIGTERM and SIGHUP held until
+    every rename is done; should one fail, those done are undone and the earlier result
+    is kept. A researcher's own files in ``out`` are never touched.
+
+    Raises
+    ------
+    InputError
+        A file could not be put in place (the earlier result is kept).
     """
     with _deferred_signals():
-        if out.is_dir() and not out.is_symlink() and not any(out.iterdir()):
-            out.rmdir()
+        beside = staging.parent != out
+        if beside and out.is_dir() and not out.is_symlink() and not any(out.iterdir()):
+            with contextlib.suppress(OSError):  # a mount point cannot be removed: moved into, below
+                out.rmdir()
         if not out.exists():
             os.rename(staging, out)
             return
         aside = staging.with_name(staging.name + ".earlier")
-        for relative in earlier_result(out):
-            (aside / relative).parent.mkdir(parents=True, exist_ok=True)
-            os.rename(out / relative, aside / relative)
-        for path in sorted(p for p in staging.rglob("*") if p.is_file()):
-            target = out / path.relative_to(staging)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(path, target)
-        shutil.rmtree(aside, ignore_errors=True)
+        moved_aside, moved_in = [], []
+        try:
+            for relative in earlier_result(out):
+                (aside / relative).parent.mkdir(parents=True, exist_ok=True)
+                os.rename(out / relative, aside / relative)
+                moved_aside.append(relative)
+            for path in sorted(p for p in staging.rglob("*") if p.is_file()):
+                relative = path.relative_to(staging)
+                (out / relative).parent.mkdir(parents=True, exist_ok=True)
+                os.replace(path, out / relative)
+                moved_in.append(relative)
+        except OSError as exc:
+            for relative in moved_in:
+                (out / relative).unlink(missing_ok=True)
+            for relative in moved_aside:
+                os.rename(aside / relative, out / relative)
+            raise InputError(f"--out {out}: the analysis could not be put in place ({exc.strerror or exc}); "
+                             "the earlier result is kept") from None
+        finally:
+            shutil.rmtree(aside, ignore_errors=True)
         for folder in (out / FIGURES / "q_hat", out / FIGURES):  # an earlier analysis's folders, if now empty
             with contextlib.suppress(OSError):
                 folder.rmdir()
@@ -122,12 +143,23 @@ def tsv_text(frame: pd.DataFrame) -> str:
 
 
 def _new_staging(out: Path) -> Path:
-    """A new temporary folder beside ``out``; the ones that analyses killed outright left are removed."""
-    for stale in out.parent.glob(STAGING.format(name=out.name, pid="*")):
-        pid = stale.name.rsplit("-", 1)[-1].split(".")[0]
-        if pid.isdigit() and not _alive(int(pid)):
-            shutil.rmtree(stale, ignore_errors=True)
-    staging = out.parent / STAGING.format(name=out.name, pid=os.getpid())
+    """A new temporary folder for the result: beside ``out`` if that is on ``out``'s disk and
+    writable (then it is put in place by one rename), else inside ``out``. The ones that
+    analyses killed outright left there are removed."""
+    parent = out.parent
+    if out.is_dir():
+        try:
+            same_disk = os.stat(parent).st_dev == os.stat(out).st_dev
+        except OSError:
+            same_disk = False
+        if not (same_disk and os.access(parent, os.W_OK | os.X_OK)):
+            parent = out
+    for folder in {out.parent, parent}:
+        for stale in folder.glob(STAGING.format(name=out.name, pid="*")):
+            pid = stale.name.rsplit("-", 1)[-1].split(".")[0]
+            if pid.isdigit() and not _alive(int(pid)):
+                shutil.rmtree(stale, ignore_errors=True)
+    staging = parent / STAGING.format(name=out.name, pid=os.getpid())
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
     return staging

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from sim.files import FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UnreadableFile, read_bounded
 from study.errors import InputError
 from study.names import MAX_SEED
 from study.recording.bids import MAX_SESSION
@@ -99,12 +100,13 @@ def read_steps(path: Path, running: bool) -> pd.DataFrame:
     present), as numbers. A running run's unfinished last line is left out; an empty file
     (a crash before its header) has no steps."""
     try:
-        with open(path, "rb") as handle:
-            data = handle.read(MAX_TABLE_BYTES + 1)
-    except OSError as exc:
-        raise InputError(f"{path}: the run's step log cannot be read ({exc.strerror or exc})") from None
-    if len(data) > MAX_TABLE_BYTES:
-        raise InputError(f"{path}: more than {MAX_TABLE_BYTES:,} bytes, the largest step log analyze reads")
+        data = read_bounded(path, MAX_TABLE_BYTES)  # a regular file only: a pipe swapped in would never end
+    except UnreadableFile as exc:
+        if exc.problem == TOO_LARGE:
+            raise InputError(f"{path}: more than {MAX_TABLE_BYTES:,} bytes, the largest step log analyze reads") from None
+        reason = {MISSING: "it is gone", FOLDER: "it is a folder", NOT_REGULAR: "not a regular file"}
+        raise InputError(f"{path}: the run's step log cannot be read "
+                         f"({reason.get(exc.problem, exc.detail)})") from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

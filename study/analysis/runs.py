@@ -48,7 +48,7 @@ from sim.fuel import miles_per_gallon
 from study.analysis.run_values import Fields, check_step_log, is_number, read_steps, shown_value
 from study.configfile import build, read_toml
 from study.errors import InputError
-from study.recording.bids import RUN_FILE_FORM, SIDECAR, RunName, find_runs
+from study.recording.bids import RUN_FILE_FORM, SIDECAR, RunName, find_runs, run_of
 from study.recording.dataset import NOT_APPLICABLE, PARTICIPANTS_FILE, missing_dataset_files, read_participants
 from study.recording.files import MAX_SIDECAR_BYTES, MAX_TABLE_BYTES, probe_run, read_sidecar
 from study.recording.protocol import Protocol
@@ -190,12 +190,18 @@ def read_study(root: Path) -> StudyRuns:
 def _find_runs(root: Path) -> list[Path]:
     """The sidecars of the runs below ``sub-*/ses-*/`` (:func:`study.recording.bids.find_runs`);
     InputError for a step log without its sidecar."""
-    runs = find_runs(root)
+    runs = [run for run in find_runs(root) if _in_a_session(root, run.prefix)]  # not a folder above roots
     for run in runs:
         if not run.has(SIDECAR):
             raise InputError(f"{run.step_log}: the run's sidecar is missing (expected {run.sidecar.name} beside it): "
                              f"{ORPHAN_ADVICE}")
     return [run.sidecar for run in runs]
+
+
+def _in_a_session(root: Path, prefix: Path) -> bool:
+    """Whether a run's files lie below ``root/sub-*/ses-*/``."""
+    parts = prefix.relative_to(root).parts
+    return len(parts) >= 3 and parts[0].startswith("sub-") and parts[1].startswith("ses-")
 
 
 def _entities(path: Path) -> tuple[str, int, int]:
@@ -215,7 +221,7 @@ def _entities(path: Path) -> tuple[str, int, int]:
 def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
     participant, session, run = _entities(path)
     sidecar = _sidecar(path)
-    table = Path(str(path)[: -len("_beh.json")] + "_beh.tsv")
+    table = run_of(path).step_log
     check_step_log(table)
     notes, state = [], "closed"
     if sidecar.get("status") == "running":

@@ -12,7 +12,7 @@ from drivermodel.profile import load_profile
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
 from study.headless.solver_bench import IPOPT_ROWS, record_problems, solve_backends, speedup_key, summarise, time_do_mpc
-from study.names import check_seed
+from study.names import MAX_SEED, check_seed
 
 MIN_PROBLEMS, MAX_PROBLEMS = 10, 2000
 """How many problems ``--problems`` may ask for. Each is recorded from an episode and
@@ -34,7 +34,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--problems", type=int, default=240,
                    help=f"how many recorded problems, {MIN_PROBLEMS} to {MAX_PROBLEMS} (default 240)")
     p.add_argument("--seed", type=int, default=0,
-                   help="seed of the episodes they are recorded from, an integer >= 0 (default 0)")
+                   help=f"seed of the episodes they are recorded from, 0 to {MAX_SEED} (default 0)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
 
 

@@ -11,7 +11,7 @@ from study.cli._subcommand import add_subcommand
 from study.episodes import run_scenario
 from study.headless.figures import MAX_PANELS, plot_space_time, plot_speeds
 from study.headless.files import episode_summary, vehicle_table, write_episode
-from study.names import check_seed
+from study.names import MAX_SEED, check_seed
 from study.scenario import (CONTROLLER_NAMES, MAX_DURATION_S, MAX_VEHICLE_STEPS, MAX_VEHICLES, MIN_STEP_S,
                             load_scenario, with_overrides)
 
@@ -39,7 +39,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--duration", type=float,
                    help=f"episode length in s, at most {MAX_DURATION_S:g} and a multiple of the scenario's step "
                         "(default: the scenario's)")
-    p.add_argument("--seed", type=int, default=0, help="episode seed, an integer >= 0 (default 0)")
+    p.add_argument("--seed", type=int, default=0, help=f"episode seed, 0 to {MAX_SEED} (default 0)")
     p.add_argument("--out", required=True, help="results folder (created; refused if it holds a summary.json)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier result in --out")
     p.add_argument("--json", action="store_true", help="print the summary JSON on stdout and nothing else")

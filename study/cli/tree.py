@@ -10,7 +10,7 @@ from drivermodel.profile import ProfileError, load_profile
 from sim.validation import InvalidField
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
-from study.names import check_seed
+from study.names import MAX_SEED, check_seed
 
 EXAMPLES = """examples:
   driverloop tree --profile paper-scenario-1 --root 2 --horizon 10 --method sampled --seed 0 --json
@@ -37,7 +37,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--n-max", type=int, default=50,
                    help=f"N_max of sampled and monte_carlo, 1..{MAX_TREE_PATHS} (default 50)")
     p.add_argument("--p-th", type=float, default=1e-4, help="p_th of sampled, in [0, 1) (default 1e-4)")
-    p.add_argument("--seed", type=int, default=0, help="seed of sampled and monte_carlo, >= 0 (default 0)")
+    p.add_argument("--seed", type=int, default=0, help=f"seed of sampled and monte_carlo, 0 to {MAX_SEED} (default 0)")
     p.add_argument("--json", action="store_true", help="print the tree as JSON")
 
 

@@ -376,7 +376,11 @@ def _write_profile(folder: Path, options: SessionOptions, population, strength: 
             except FileExistsError:
                 pass
         path, k = Path(f"{base}-{k}.json"), k + 1
-    return save_profile(profile, path)
+    try:
+        return save_profile(profile, path)
+    except BaseException:  # no empty reservation left behind
+        path.unlink(missing_ok=True)
+        raise
 
 
 def error_scales(values: list[str], synthetic: str | None, protocol) -> tuple[tuple[str, float], ...]:

@@ -159,6 +159,13 @@ class FoundRun:
         return path.exists() or path.is_symlink()
 
 
+def run_of(sidecar: Path) -> FoundRun:
+    """The run whose sidecar is ``sidecar`` (its other files are named from it)."""
+    sidecar = Path(sidecar)
+    parsed = RunName.parse(sidecar.name)
+    return FoundRun(sidecar.with_name(sidecar.name[: -len(SIDECAR) - 1]), parsed[0] if parsed else None)
+
+
 def find_runs(path: Path) -> list[FoundRun]:
     """Every run at or below ``path``, sorted by folder and name; the one walk of a root.
 

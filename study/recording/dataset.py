@@ -1,9 +1,9 @@
 """The BIDS dataset files at a recordings root (docs/recording.md §5).
 
 :func:`record_participant` creates or updates them at the start of every session, before
-its first run is opened, holding an exclusive ``flock`` on the root folder itself while
-it reads, checks and only then writes them (so that a refused session leaves no lock file
-behind); what each file holds and which of a
+its first run is opened: it reads and checks them, so that a refusal leaves nothing
+behind, then holds an exclusive ``flock`` on :data:`LOCK_NAME` while it reads and checks
+them again and only then writes them; what each file holds and which of a
 researcher's edits are kept is specified in docs/recording.md §5. :func:`read_participants`
 reads ``participants.tsv`` for the session and the analysis, and
 :func:`missing_dataset_files` names the files an analysis expects but does not find.
@@ -13,6 +13,7 @@ import fcntl
 import os
 import re
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from sim.files import write_json_atomically, write_text_atomically
@@ -43,11 +44,12 @@ README_FILE = "README.md"
 README_NAMES = ("README", "README.md", "README.rst", "README.txt")
 """The names BIDS allows a README under: with any of them present none is written."""
 BIDSIGNORE_FILE = ".bidsignore"
-BIDS_IGNORED = ("*_frames.tsv", "*_profile*.json")
-"""Files driverloop writes that BIDS does not define: each run's per-frame log and the
-participant's fitted profiles (``_profile.json``, ``_profile-2.json``, ...). (Before
-driverloop locked the root folder itself it wrote a lock file, ``.driverloop.lock``, which
-older roots still list here.)"""
+LOCK_NAME = ".driverloop.lock"
+"""The lock file of :func:`record_participant`: a dotfile, which BIDS tools do not index; a
+regular file, whose ``flock`` reaches the server of a root shared over NFS."""
+BIDS_IGNORED = ("*_frames.tsv", "*_profile*.json", LOCK_NAME)
+"""Files driverloop writes that BIDS does not define: each run's per-frame log, the
+participant's fitted profiles (``_profile.json``, ``_profile-2.json``, ...) and the lock."""
 REQUIRED_FILES = (DESCRIPTION_FILE, PARTICIPANTS_FILE)
 """The dataset files an analysis expects at the root (:func:`missing_dataset_files`)."""
 PARTICIPANT_COLUMNS = ("participant_id", "group")
@@ -86,39 +88,56 @@ def record_participant(root: Path, participant: str, group: int, software_versio
     root = Path(root)
     participant_label(participant)
     root.mkdir(parents=True, exist_ok=True)
-    with _locked(root):
-        description_path = root / DESCRIPTION_FILE
-        description = _read_json_object(description_path, "dataset description")
-        _check_generated_by(description_path, description)
-        sidecar_path = root / PARTICIPANTS_SIDECAR
-        sidecar = _read_json_object(sidecar_path, "participants sidecar")
-        dictionaries = {name: _read_json_object(root / name, "data dictionary") for name in DATA_DICTIONARIES}
-        table_path = root / PARTICIPANTS_FILE
-        table = read_participants(table_path)
-        rows = _with_participant(table_path, table, participant, group)
-        ignore_path = root / BIDSIGNORE_FILE
-        ignored = _read_text(ignore_path, "BIDS ignore file") or ""
+    _read_and_check(root, participant, group)  # a refusal leaves no lock file behind
+    with _locked(root / LOCK_NAME):
+        found = _read_and_check(root, participant, group)  # again: another session may have written since
         # everything read and checked: now written, each file atomically and only if it changes
-        described = _described(description, software_version)
-        if described != description:
-            write_json_atomically(description_path, described, indent=2, allow_nan=False)
-        columns = {**COLUMN_DESCRIPTIONS, **(sidecar or {})}
-        if columns != sidecar:
-            write_json_atomically(sidecar_path, columns, indent=2, allow_nan=False)
-        for name, existing in dictionaries.items():
+        described = _described(found.description, software_version)
+        if described != found.description:
+            write_json_atomically(root / DESCRIPTION_FILE, described, indent=2, allow_nan=False)
+        columns = {**COLUMN_DESCRIPTIONS, **(found.sidecar or {})}
+        if columns != found.sidecar:
+            write_json_atomically(root / PARTICIPANTS_SIDECAR, columns, indent=2, allow_nan=False)
+        for name, existing in found.dictionaries.items():
             dictionary = {**DATA_DICTIONARIES[name], **(existing or {})}
             if dictionary != existing:
                 write_json_atomically(root / name, dictionary, indent=2, allow_nan=False)
-        if rows != table:
-            header, body = rows
-            write_text_atomically(table_path, "".join("\t".join(row) + "\n" for row in (header, *body)))
+        if found.rows != found.table:
+            header, body = found.rows
+            write_text_atomically(root / PARTICIPANTS_FILE, "".join("\t".join(row) + "\n" for row in (header, *body)))
         if not any((root / name).exists() for name in README_NAMES):
             write_text_atomically(root / README_FILE, readme_text())
-        patterns = {line.strip() for line in ignored.splitlines()}
+        patterns = {line.strip() for line in found.ignored.splitlines()}
         missing = [p for p in BIDS_IGNORED if p not in patterns]
         if missing:  # appended: a researcher's patterns and comments are kept
-            kept = ignored if not ignored or ignored.endswith("\n") else ignored + "\n"
-            write_text_atomically(ignore_path, kept + "".join(f"{p}\n" for p in missing))
+            kept = found.ignored if not found.ignored or found.ignored.endswith("\n") else found.ignored + "\n"
+            write_text_atomically(root / BIDSIGNORE_FILE, kept + "".join(f"{p}\n" for p in missing))
+
+
+@dataclass(frozen=True)
+class _Found:
+    """The dataset files at a root as read, and the participants table with the new participant."""
+
+    description: dict | None
+    sidecar: dict | None
+    dictionaries: dict
+    table: tuple | None
+    rows: tuple
+    ignored: str
+
+
+def _read_and_check(root: Path, participant: str, group: int) -> _Found:
+    """Every dataset file at ``root``, read and checked (InputError naming the first that is not right)."""
+    description_path = root / DESCRIPTION_FILE
+    description = _read_json_object(description_path, "dataset description")
+    _check_generated_by(description_path, description)
+    sidecar = _read_json_object(root / PARTICIPANTS_SIDECAR, "participants sidecar")
+    dictionaries = {name: _read_json_object(root / name, "data dictionary") for name in DATA_DICTIONARIES}
+    table_path = root / PARTICIPANTS_FILE
+    table = read_participants(table_path)
+    rows = _with_participant(table_path, table, participant, group)
+    ignored = _read_text(root / BIDSIGNORE_FILE, "BIDS ignore file") or ""
+    return _Found(description, sidecar, dictionaries, table, rows, ignored)
 
 
 def missing_dataset_files(root: Path) -> list[str]:
@@ -167,15 +186,19 @@ with their intervals, a report and figures (see `driverloop analyze --help`).
 
 
 @contextmanager
-def _locked(folder: Path):
-    """Hold an exclusive ``flock`` on the folder ``folder`` for the block's duration (no file is created)."""
+def _locked(path: Path):
+    """Hold an exclusive ``flock`` on ``path`` (created if missing) for the block's duration."""
     try:
-        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
     except OSError as exc:
-        raise InputError(f"{folder}: cannot lock the dataset's files ({exc.strerror or exc}); "
+        raise InputError(f"{path}: cannot lock the dataset's files ({exc.strerror or exc}); "
                          "nothing was recorded") from None
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot lock the dataset's files ({exc.strerror or exc}); "
+                             "nothing was recorded") from None
         yield
     finally:
         os.close(fd)  # releases the lock

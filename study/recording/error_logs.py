@@ -39,9 +39,10 @@ def input_files(paths: list[str]) -> list[Path]:
     for text in paths:
         path = Path(text)
         if path.is_dir():
-            found = [run.step_log for run in find_runs(path) if run.name is not None and run.has(STEP_LOG)]
+            found = [run.step_log for run in find_runs(path) if run.has(STEP_LOG)]
             if not found:
-                raise InputError(f"{path}: a folder with no *_beh.tsv session files")
+                raise InputError(f"{path}: a folder with no runs' step logs (expected "
+                                 "sub-<label>_ses-<n>_task-<name>_run-<n>_beh.tsv files below it)")
             files += found
         elif not path.exists():
             raise InputError(f"{path}: no such file or folder")

@@ -12,13 +12,14 @@ import errno
 import fcntl
 import json
 import os
+import stat
 import sys
 from contextlib import contextmanager
 from pathlib import Path
 
 from sim.files import FOLDER, MISSING, NOT_REGULAR, TOO_LARGE, UnreadableFile, read_bounded, write_json_atomically
 from study.errors import InputError
-from study.recording.bids import SIDECAR, STEP_LOG
+from study.recording.bids import run_of
 
 MAX_SIDECAR_BYTES = 16 * 2**20
 """The largest sidecar read (16 MiB; driverloop writes a few kilobytes)."""
@@ -32,9 +33,8 @@ def write_sidecar(path: Path, document: dict) -> None:
 
 
 
-def read_text(path: Path, what: str, consequence: str, max_bytes: int | None = None,
-              encoding: str = "utf-8") -> str | None:
-    """``path``'s text, None if there is no such file.
+def read_bytes(path: Path, what: str, consequence: str, max_bytes: int | None = None) -> bytes | None:
+    """``path``'s bytes, None if there is no such file.
 
     Read by :func:`sim.files.read_bounded`: only a regular file is read, never a device
     or a pipe, and at most ``max_bytes + 1`` bytes of it.
@@ -47,29 +47,47 @@ def read_text(path: Path, what: str, consequence: str, max_bytes: int | None = N
     consequence : str
         What the refusal means, the messages' last words (``nothing was changed``).
     max_bytes : int, optional
-        The largest file read; at most ``max_bytes + 1`` bytes are read (no bound if None).
+        The largest file read (no bound if None).
+
+    Raises
+    ------
+    InputError
+        One line naming ``path``: not a regular file, larger than ``max_bytes``, or
+        unreadable (a folder, no permission ...).
+    """
+    try:
+        return read_bounded(path, max_bytes)
+    except UnreadableFile as exc:
+        if exc.problem == MISSING:
+            return None
+        reason = {FOLDER: os.strerror(errno.EISDIR), NOT_REGULAR: "not a regular file",
+                  TOO_LARGE: f"more than {max_bytes or 0:,} bytes, the largest {what} read"}.get(exc.problem, exc.detail)
+        raise InputError(f"{path}: not a readable {what} ({reason}); {consequence}") from None
+
+
+def read_text(path: Path, what: str, consequence: str, max_bytes: int | None = None,
+              encoding: str = "utf-8") -> str | None:
+    """``path``'s text, None if there is no such file (read by :func:`read_bytes`).
+
+    Parameters
+    ----------
+    path, what, consequence, max_bytes
+        As for :func:`read_bytes`.
     encoding : str
         ``utf-8``, or ``utf-8-sig`` to accept a byte-order mark.
 
     Raises
     ------
     InputError
-        One line naming ``path``: not a regular file, larger than ``max_bytes``, not
-        text in ``encoding``, or unreadable (a folder, no permission ...).
+        As :func:`read_bytes`, and for text that is not in ``encoding``.
     """
-    unreadable = f"{path}: not a readable {what}"
-    try:
-        data = read_bounded(path, max_bytes)
-    except UnreadableFile as exc:
-        if exc.problem == MISSING:
-            return None
-        reason = {FOLDER: os.strerror(errno.EISDIR), NOT_REGULAR: "not a regular file",
-                  TOO_LARGE: f"more than {max_bytes or 0:,} bytes, the largest {what} read"}.get(exc.problem, exc.detail)
-        raise InputError(f"{unreadable} ({reason}); {consequence}") from None
+    data = read_bytes(path, what, consequence, max_bytes)
+    if data is None:
+        return None
     try:
         return data.decode(encoding)
     except UnicodeDecodeError:
-        raise InputError(f"{unreadable} (not UTF-8 text); {consequence}") from None
+        raise InputError(f"{path}: not a readable {what} (not UTF-8 text); {consequence}") from None
 
 
 def read_json_object(path: Path, what: str = "sidecar", consequence: str = "nothing was changed",
@@ -162,13 +180,17 @@ def probe_run(sidecar_path: Path, exclusive: bool, max_bytes: int | None = MAX_S
     InputError
         The step log is there but cannot be opened, or the sidecar does not read.
     """
-    beh_path = Path(str(sidecar_path)[: -len("_" + SIDECAR)] + "_" + STEP_LOG)
-    try:
-        lock = open(beh_path, "rb")
+    beh_path = run_of(sidecar_path).step_log
+    try:  # without blocking: a pipe in its place would wait for a writer for ever
+        fd = os.open(beh_path, os.O_RDONLY | os.O_NONBLOCK)
     except FileNotFoundError:
-        lock = None
+        fd = None
     except OSError as exc:
         raise InputError(f"{beh_path}: the run's step log cannot be read ({exc.strerror or exc})") from None
+    if fd is not None and not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise InputError(f"{beh_path}: not a run's step log (not a regular file); nothing was changed")
+    lock = None if fd is None else open(fd, "rb")
     try:
         blocked = False
         if lock is not None:

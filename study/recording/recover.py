@@ -15,10 +15,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from study.errors import InputError
-from study.recording.bids import EVENTS, FRAMES, SIDECAR, STEP_LOG, RunName, find_runs
+from study.recording.bids import EVENTS, FRAMES, SIDECAR, STEP_LOG, RunName, find_runs, run_of
 from study.recording.columns import BEH_COLUMNS, EVENT_COLUMNS, FRAME_COLUMNS
-from study.recording.files import (MAX_SIDECAR_BYTES, MAX_TABLE_BYTES, probe_run, read_json_object, read_sidecar,
-                                   read_text, write_sidecar)
+from study.recording.files import (MAX_SIDECAR_BYTES, MAX_TABLE_BYTES, probe_run, read_bytes, read_json_object,
+                                   read_sidecar, write_sidecar)
 from study.recording.recorder import cell
 
 TABLES = (STEP_LOG, FRAMES, EVENTS)
@@ -129,20 +129,28 @@ def recover(path: Path) -> Recovery:
 
 def _plan(sidecar_path: Path) -> _Closing:
     """How to close the interrupted run of ``sidecar_path``; InputError for what cannot be finished."""
-    prefix = str(sidecar_path)[: -len("_" + SIDECAR)]
+    run = run_of(sidecar_path)
+    folder = sidecar_path.parent
+    if not os.access(folder, os.W_OK | os.X_OK):  # the sidecar is replaced, a missing table created, there
+        raise InputError(f"{folder}: the run's folder cannot be written by this user; {NOTHING_CHANGED}")
     sidecar = read_json_object(sidecar_path, "sidecar", NOTHING_CHANGED, MAX_SIDECAR_BYTES, strict=True)
     tables, rows, last = {}, {}, {}
     for suffix in TABLES:
-        table = Path(f"{prefix}_{suffix}")
+        table = run.path(suffix)
         if not (table.exists() or table.is_symlink()):
             tables[table], rows[suffix], last[suffix] = None, 0, None  # the crash left it unwritten
             continue
         if table.is_file() and not os.access(table, os.R_OK | os.W_OK):
             raise InputError(f"{table}: the run's table cannot be read and written by this user; {NOTHING_CHANGED}")
-        text = read_text(table, "run's table", NOTHING_CHANGED, MAX_TABLE_BYTES)
-        kept = text[: text.rfind("\n") + 1]
-        tables[table] = kept.encode("utf-8")
-        lines = kept.splitlines()
+        data = read_bytes(table, "run's table", NOTHING_CHANGED, MAX_TABLE_BYTES)
+        if data is None:
+            raise InputError(f"{table}: not a run's table (a broken link); {NOTHING_CHANGED}")
+        kept = data[: data.rfind(b"\n") + 1]  # cut before decoding: the crash may have cut a character
+        try:
+            lines = kept.decode("utf-8").split("\n")[:-1]
+        except UnicodeDecodeError:
+            raise InputError(f"{table}: not a readable run's table (not UTF-8 text); {NOTHING_CHANGED}") from None
+        tables[table] = kept
         rows[suffix], last[suffix] = max(len(lines) - 1, 0), lines[-1] if len(lines) > 1 else None
     events = last[EVENTS]
     done = events is not None and events.split("\t")[2:3] == ["aborted"]
