@@ -8,14 +8,17 @@ non-causal estimate for offline fits. The applied control is then
 """
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 from sim.params import VehicleParams
 from sim.vehicle import resistance_mps2
 
 
-def _filter(step_s: float, speed_noise_mps: float, jerk_mps3: float, initial_speed_mps: float) -> KalmanFilter:
+def _filter(step_s: float, speed_noise_mps: float, jerk_mps3: float, initial_speed_mps: float):
+    """The filter, with filterpy imported only now: it pulls in scipy.stats (a second of every
+    session's start-up), and only a session with a noisy speed sensor needs it."""
+    from filterpy.common import Q_discrete_white_noise
+    from filterpy.kalman import KalmanFilter
+
     kf = KalmanFilter(dim_x=2, dim_z=1)
     kf.F = np.array([[1.0, step_s], [0.0, 1.0]])
     kf.H = np.array([[1.0, 0.0]])
