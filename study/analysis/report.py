@@ -18,6 +18,7 @@ from study.analysis import figures as analysis_figures
 from study.analysis.checks import (Check, all_checks, count, estimate_of, interval, number, plain, plural, signed, text,
                                    three, weaknesses)
 from study.analysis.figures import q_hat_participants
+from study.analysis.power import ALPHA, AT_EFFECT_COLUMN, POWER
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis, ordered_conditions
 from study.statistics import Estimate, ranked, verdict
 
@@ -187,6 +188,32 @@ def conclusions(analysis: StudyAnalysis) -> list[str]:
     return lines or ["- No condition or contrast was computed."]
 
 
+def power_lines(analysis: StudyAnalysis, effect_mpg: float | None = None) -> list[str]:
+    """What each contrast could detect at 80% power, how many participants its observed
+    difference needs, whether the study had them, and what ``effect_mpg`` would need (from
+    ``contrasts``' power columns)."""
+    lines = []
+    for name in contrast_names(analysis):
+        row = method_row(analysis, name, "paired-t")
+        if row is None or pd.isna(row.get("mde_mpg_80", np.nan)):
+            lines.append(f"- {name}: no power can be computed (fewer than 2 participants' differences, "
+                         "or none that differ).")
+            continue
+        n, estimate = int(row["n_participants"]), row["estimate_mpg"]
+        line = (f"- {name}: with {n} participants, the study had {POWER:.0%} power to detect a difference of "
+                f"{plain(row['mde_mpg_80'])} mpg (two-sided paired t, alpha {ALPHA:.2f}).")
+        if pd.isna(row.get("n_needed_80", np.nan)):
+            line += f" Its observed difference, {signed(estimate)} mpg, is too small for any study to detect."
+        else:
+            needed = int(row["n_needed_80"])
+            line += (f" Its observed difference, {signed(estimate)} mpg, would need {needed} participants for "
+                     f"{POWER:.0%} power: the study was {'' if n >= needed else 'not '}powered for it.")
+        if effect_mpg is not None and AT_EFFECT_COLUMN in analysis.contrasts and not pd.isna(row[AT_EFFECT_COLUMN]):
+            line += f" A difference of {effect_mpg:g} mpg would need {int(row[AT_EFFECT_COLUMN])} participants."
+        lines.append(line)
+    return lines or ["- No contrast was computed."]
+
+
 def _positions(numbers: list[int]) -> str:
     return f"position{'s' * (len(numbers) != 1)} {', '.join(map(str, numbers))}"
 
@@ -248,7 +275,8 @@ RUN_TABLE = {"participant": text, "session": count, "run": count, "block": text,
 CONDITION_TABLE = {"condition": text, "n_runs": count, "n_participants": count, "mean_mpg": plain, "ci_low": plain,
                    "ci_high": plain, "sd_mpg": plain, "mean_rms_error_mps2": three, "mean_saturated_share": three}
 CONTRAST_TABLE = {"contrast": text, "method": text, "estimate_mpg": signed, "ci_low": signed, "ci_high": signed,
-                  "n_participants": count, "p_value": three, "n_excluded": count, "note": text}
+                  "n_participants": count, "p_value": three, "n_excluded": count, "mde_mpg_80": plain,
+                  "n_needed_80": count, AT_EFFECT_COLUMN: count, "note": text}
 PAIR_SUMMARY = {"contrast": text, "pairs": count, "participants": count, "improved": count, "worsened": count,
                 "same": count, "mean_difference_mpg": signed}
 PAIR_TABLE = {"contrast": text, "participant": text, "scenario": text, "seed": count, "mpg_a": plain, "mpg_b": plain,
@@ -299,6 +327,7 @@ def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict, found
              "## Conclusions", ""]
     lines += conclusions(analysis)
     found = all_checks(analysis) if found is None else found
+    lines += ["", "## Power", ""] + power_lines(analysis, meta.get("power_effect_mpg"))
     lines += ["", "## What weakens the result", ""]
     lines += [f"- {said}" for said in weaknesses(analysis, found)] or ["- No check found a weakness."]
     lines += ["", "Checked without a finding:", ""] + ([f"- {c.sentence}" for c in found if not c.flagged]

@@ -41,6 +41,7 @@ import pandas as pd
 from scipy import stats
 
 from study.analysis.models import contrast_model, order_model
+from study.analysis.power import with_power
 from study.analysis.runs import RUN_COLUMNS, StudyRuns
 from study.errors import InputError
 from study.recording.protocol import CONDITIONS
@@ -95,7 +96,9 @@ class StudyAnalysis:
         ``condition_a``, ``condition_b``, ``formula`` (the mixed model as fitted, empty for
         the paired rows or when none was): for each contrast "A - B" (written ``A-B`` in
         ``contrast``), one row per method of :data:`CONTRAST_METHODS`; NaN
-        estimate/interval with the reason in ``note`` when undefined.
+        estimate/interval with the reason in ``note`` when undefined. Then the contrast's
+        power, the same on its every row (:mod:`study.analysis.power`): ``mde_mpg_80``,
+        ``n_needed_80`` and, when asked for, ``n_needed_80_at_effect``.
     differences : pandas.DataFrame
         Per contrast and participant with pairs, the difference the t and bootstrap
         intervals use: ``contrast``, ``condition_a``, ``condition_b``, ``participant``,
@@ -461,7 +464,8 @@ def _analyzable(source: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     return source.reindex(columns=list(RUN_COLUMNS)).loc[chosen].reset_index(drop=True)
 
 
-def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups: int | None = None) -> StudyAnalysis:
+def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups: int | None = None,
+                  power_effect_mpg: float | None = None) -> StudyAnalysis:
     """Every table of the analysis of ``study`` (see :class:`StudyAnalysis`; docs/design.md §12.2).
 
     Parameters
@@ -476,6 +480,9 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
         participants. By default ``study.protocol_groups`` (the protocol the runs name,
         when it loads); when that is unknown too, balance means equal counts in the groups
         present.
+    power_effect_mpg : float, optional
+        An effect to size the study for (``contrasts`` gains ``n_needed_80_at_effect``,
+        :mod:`study.analysis.power`).
 
     Returns
     -------
@@ -496,11 +503,12 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
         exclusions.append(contrast_exclusions)
     order, order_notes = _order(runs)
     groups, group_test = _groups(runs, expected_groups)
+    differences = (pd.concat(differences, ignore_index=True) if differences
+                   else _integers(_frame([], DIFFERENCE_COLUMNS), ("n_pairs",)))
     return StudyAnalysis(
         study=study, analyzable=_analyzable(source, runs), conditions=_conditions(runs),
-        contrasts=_frame(rows, CONTRAST_TABLE_COLUMNS),
-        differences=(pd.concat(differences, ignore_index=True) if differences
-                     else _integers(_frame([], DIFFERENCE_COLUMNS), ("n_pairs",))),
+        contrasts=with_power(_frame(rows, CONTRAST_TABLE_COLUMNS), differences, power_effect_mpg),
+        differences=differences,
         pairs=pd.concat(pairs, ignore_index=True) if pairs else _pairs_frame([]),
         exclusions=pd.concat(exclusions, ignore_index=True) if exclusions else _exclusions_frame([]),
         order=order, positions=_positions(runs), groups=groups, group_test=group_test, few_steps=_few_steps(runs),

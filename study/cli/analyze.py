@@ -19,10 +19,14 @@ from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
 
+MAX_POWER_EFFECT_MPG = 100.0
+"""The largest effect ``--power-effect`` sizes a study for (mpg)."""
+
 EXAMPLES = """examples:
   driverloop analyze lab-data --out lab-analysis
   driverloop analyze lab-data --out lab-analysis --contrast personalised-paper-smpc --overwrite
   driverloop analyze lab-data --out /tmp/analysis --contrast none-passive --json
+  driverloop analyze lab-data --out lab-analysis --power-effect 2 --overwrite
 """
 
 
@@ -43,6 +47,9 @@ def add_parser(subparsers) -> None:
                    help="another contrast, condition A minus condition B (e.g. personalised-paper-smpc); "
                         "repeatable; personalised-passive and paper-smpc-passive are always computed")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier analysis in --out")
+    p.add_argument("--power-effect", type=float, metavar="MPG",
+                   help=f"also size the study for this difference: contrasts.tsv gains n_needed_80_at_effect, the "
+                        f"participants each contrast needs to detect it at 80%% power (0 < MPG <= {MAX_POWER_EFFECT_MPG:g})")
     p.add_argument("--json", action="store_true",
                    help="print one JSON document on stdout (conditions, contrasts, exclusions, warnings, flags) "
                         "instead of the summary")
@@ -58,6 +65,9 @@ def run(args) -> int:
         recordings, a recording is missing or malformed, or a ``--contrast`` names a
         condition the study lacks: nothing is written.
     """
+    if args.power_effect is not None and not 0 < args.power_effect <= MAX_POWER_EFFECT_MPG:
+        raise InputError(f"--power-effect: expected a difference in (0, {MAX_POWER_EFFECT_MPG:g}] mpg, "
+                         f"got {args.power_effect}")
     root = Path(args.lab_dir)
     _check_apart(root, Path(args.out))  # first: the check of --out below probes it by writing
     output_folder(args.out, "--out", results=RESULTS, overwrite=args.overwrite, create=False)
@@ -68,11 +78,11 @@ def run(args) -> int:
         pair = tuple(parse_contrast(text, known))
         if pair not in contrasts:
             contrasts.append(pair)
-    analysis = analyze_study(study, tuple(contrasts))
+    analysis = analyze_study(study, tuple(contrasts), power_effect_mpg=args.power_effect)
     out = Path(args.out)
     output_folder(out.parent, "--out", create=True)  # the result is written beside --out, then put in place
     meta = {"root": str(root), "out": str(out), "software_version": software_version(),
-            "command": command_line(args)}
+            "command": command_line(args), "power_effect_mpg": args.power_effect}
     figures, found = write_analysis(study, analysis, out, meta)
     for line in study.warnings:
         print(f"driverloop: warning: {line}", file=sys.stderr)
@@ -101,5 +111,7 @@ def command_line(args) -> str:
     words = ["driverloop", "analyze", str(args.lab_dir), "--out", str(args.out)]
     for text in args.contrast:
         words += ["--contrast", text]
+    if args.power_effect is not None:
+        words += ["--power-effect", f"{args.power_effect:g}"]
     words += ["--overwrite"] * args.overwrite + ["--json"] * args.json
     return shlex.join(words)
