@@ -53,10 +53,10 @@ def test_an_analysis_killed_while_it_works_leaves_the_earlier_result_whole(study
         analyze.send_signal(how)
         analyze.wait(timeout=60)
         now = snapshot(out)
-        if analyze.returncode == 0:  # it finished first: a whole new result
-            assert sorted(now) == sorted(files)
-        else:
-            assert now == files, f"killed after {delay_s} s"
+        if now != files:  # it put its result in place before the signal: the new result, whole
+            changed = {name for name in files if now.get(name) != files[name]}
+            assert sorted(now) == sorted(files) and changed == {"report.md"}, f"killed after {delay_s} s: {changed}"
+            assert f"--out {out}" in now["report.md"].decode(), "the report is not the new analysis's"
         if how != signal.SIGKILL:  # a process killed outright cannot clean up: the next analysis does
             assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "a temporary folder was left"
     assert main(["analyze", str(root), "--out", str(out), "--overwrite"]) == 0
