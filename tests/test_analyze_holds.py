@@ -71,7 +71,7 @@ def test_an_interrupted_analysis_into_a_new_folder_leaves_none(study, tmp_path):
     time.sleep(2.0)
     analyze.send_signal(signal.SIGTERM)
     assert analyze.wait(timeout=60) in (0, 143)
-    assert not out.exists() or analyze.returncode == 0
+    assert not out.exists() or sorted(json.loads((out / MANIFEST).read_text())["files"]) == sorted(snapshot(out))
 
 
 def test_overwrite_replaces_only_what_an_analysis_wrote(study, tmp_path):
