@@ -74,7 +74,7 @@ class RunRecorder:
     def __init__(self, folder: Path, participant: str, session: int, run: int, sidecar: dict):
         folder.mkdir(parents=True, exist_ok=True)
         self.name = RunName(participant, session, run)
-        self.prefix = folder / self.name.stem
+        self.folder = folder
         self.sidecar_path = folder / self.name.file(SIDECAR)
         if self.sidecar_path.exists():
             raise FileExistsError(f"{self.sidecar_path} exists: a run is never overwritten")
@@ -101,7 +101,7 @@ class RunRecorder:
     @property
     def step_log(self) -> Path:
         """The run's ``_beh.tsv``."""
-        return self.prefix.parent / self.name.file(STEP_LOG)
+        return self.folder / self.name.file(STEP_LOG)
 
     def beh(self, row: dict) -> None:
         self._write(STEP_LOG, row)
