@@ -188,7 +188,7 @@ def test_a_live_run_is_listed_as_running_with_a_warning_and_left_untouched(tmp_p
         for row in step_rows(10):
             recorder.beh(row)
         recorder.sync()
-        with open(f"{recorder.prefix}_beh.tsv", "a") as handle:
+        with open(recorder.step_log, "a") as handle:
             handle.write("5.0\tpassive\tpas")  # the line being written
         files = sorted(folder.iterdir())
         before = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in files}
