@@ -438,5 +438,5 @@ def speed_band(speeds_mps: np.ndarray, weights: np.ndarray, expected_mps: np.nda
         scenario gives its own speeds for both.
     """
     speeds_mps, weights = np.atleast_2d(speeds_mps), np.asarray(weights, dtype=float)
-    low, high = (np.quantile(speeds_mps, q, axis=0, weights=weights, method="inverted_cdf") for q in quantiles)
+    low, high = np.quantile(speeds_mps, quantiles, axis=0, weights=weights, method="inverted_cdf")
     return np.minimum(low, expected_mps), np.maximum(high, expected_mps)

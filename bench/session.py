@@ -1,4 +1,4 @@
-"""Lab-session benchmarks: personalisation, frame timing, the population of HUD participants, the advice-change weight.
+"""Lab-session benchmarks: personalisation, frame timing, the population of HUD participants, the advice-change weight, speed.
 
 Run:
   python bench/session.py personalisation [--driver heavy-footed]        # fast, headless
@@ -6,6 +6,7 @@ Run:
   python bench/session.py population [--participants 12] [--duration S] [--jobs 2] [--kinds keyboard,pedal]
                                      [--keyboard-modes ramp,lever] [--advice legacy,followable] [--json FILE]
   python bench/session.py advice-change [--weights 0,1,4] [--participants 6] [--duration S] [--jobs 2] [--json FILE]
+  python bench/session.py speed [--synthetic pedal] [--keyboard-mode ramp] [--profile 15] [--against REF]
 
 ``personalisation`` drives bench/personalisation.toml (120 s practice, 240 s passive,
 240 s personalised, the same lights) with a synthetic Markov driver whose chain differs
@@ -20,6 +21,8 @@ no late solve). ``population`` is bench/population.py (docs/design.md §11.6).
 follower, on a copy of the default protocol with ``controller.mpc.weights.advice_change=W``
 added to its planner settings, per weight W (docs/design.md §11.5), and prints the share of
 perfect, personalised - passive, the rms error and the advice's roughness.
+``speed`` is bench/session_speed.py: one session's ratio to real time on one core, its
+profile, and its recordings against an earlier commit's (docs/design.md §13.1).
 """
 
 import argparse
@@ -41,6 +44,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 import population as pop  # noqa: E402
+from session_speed import speed  # noqa: E402
 from driverloop_data import resource  # noqa: E402
 from drivermodel.profile import load_profile  # noqa: E402
 from study.cli import main as driverloop  # noqa: E402
@@ -240,6 +244,14 @@ def parser() -> argparse.ArgumentParser:
     q.add_argument("--keyboard-modes", type=_choices(pop.KEYBOARD_MODES), default=pop.KEYBOARD_MODES)
     q.add_argument("--advice", type=_choices(pop.ADVICES), default=pop.ADVICES)
     sub.choices["advice-change"].add_argument("--weights", type=_weights, default=(0.0, 1.0, 4.0))
+    q = sub.add_parser("speed", help="a headless synthetic session's ratio to real time on one core")
+    q.add_argument("--synthetic", choices=("pedal", "keyboard", "perfect"), default="pedal")
+    q.add_argument("--keyboard-mode", choices=pop.KEYBOARD_MODES, default="ramp")
+    q.add_argument("--duration", type=_positive(float, 3600, "seconds"),
+                   help="every block's duration (s; default: the protocol's)")
+    q.add_argument("--profile", type=_positive(int, 200, "a whole number"), default=0,
+                   help="print cProfile's top N functions by own time (default: no profile)")
+    q.add_argument("--against", metavar="REF", help="compare the recordings with those of git commit REF")
     return p
 
 
@@ -251,5 +263,7 @@ if __name__ == "__main__":
         frames(args.duration)
     elif args.what == "population":
         population(args)
+    elif args.what == "speed":
+        speed(args)
     else:
         advice_change(args)

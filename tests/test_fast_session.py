@@ -1,9 +1,10 @@
 """A headless synthetic session's fast path records what the full path records.
 
-The fast path draws no pixels (the participant perceives the Display) and builds the
-planner's problems as they are needed (no real-time deadline); the full path renders
-every frame and warms the planner up before each block, as for a person. Apart from the
-measured wall-clock columns, their recordings are the same (docs/design.md §11.1).
+The fast path draws no pixels (the participant perceives the Display), plans in the
+session's own process and builds the planner's problems as they are needed (no real-time
+deadline); the full path renders every frame and plans in a planner process warmed up
+before each block, as for a person. Apart from the measured wall-clock columns, their
+recordings are the same (docs/design.md §13.1).
 """
 
 import json
@@ -24,7 +25,8 @@ def record(root, synthetic: str, fast: bool) -> dict:
     protocol = load_protocol(None)
     live = LiveSettings(realtime=False, population_profile=protocol.population_profile,
                         planner_settings=protocol.planner_settings, advice=protocol.advice,
-                        preview_s=protocol.preview_s, render=not fast, warm_up=not fast)
+                        preview_s=protocol.preview_s, render=not fast, warm_up=not fast,
+                        planner_process=not fast)
     lab_session.run_session(lab_session.SessionOptions(
         participant="P03", session=1, out=root, protocol=protocol, protocol_source="default", headless=True,
         synthetic=synthetic, input_kind="keyboard", device=0, calibration_file=root / "none.json", duration_s=6.0,
@@ -40,7 +42,7 @@ def record(root, synthetic: str, fast: bool) -> dict:
 
 
 @pytest.mark.parametrize("synthetic", ["pedal", "keyboard"])
-def test_the_fast_path_records_what_rendering_and_a_warmed_up_planner_record(tmp_path, synthetic):
+def test_the_fast_path_records_what_rendering_and_a_warmed_up_planner_process_record(tmp_path, synthetic):
     full, fast = record(tmp_path / "full", synthetic, fast=False), record(tmp_path / "fast", synthetic, fast=True)
     assert sorted(full) == sorted(fast) and len(full) == 16
     for name in full:

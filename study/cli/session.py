@@ -124,7 +124,8 @@ def run(args) -> int:
                         planner_settings=protocol.planner_settings, advice=protocol.advice,
                         preview_s=protocol.preview_s,
                         render=not args.headless or args.realtime or args.screenshot is not None,
-                        warm_up=not args.headless or args.realtime)
+                        warm_up=not args.headless or args.realtime,
+                        planner_process=not args.headless or args.realtime)
     result = run_session(SessionOptions(
         participant=args.participant, session=args.session, out=out, protocol=protocol,
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,

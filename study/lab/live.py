@@ -41,7 +41,7 @@ from study.lab.advice_shown import AdviceShown
 from study.lab.hud import Hud, HudState
 from study.lab.inputs import FrameInput, InputSource, applied_control
 from study.lab.learning import BlockLearning
-from study.lab.planner import PlannerProcess, PlannerSpec
+from study.lab.planner import InlinePlanner, PlannerProcess, PlannerSpec
 from study.recording.protocol import Block
 from study.recording.recorder import RunRecorder
 
@@ -78,6 +78,11 @@ class LiveSettings:
         Build the planner's problems before each block, for the real-time deadline
         (:meth:`study.lab.planner.PlannerProcess.configure`); a session that waits for
         every solve (not ``realtime``) gives the same advice without.
+    planner_process : bool
+        Solve in a planner process of its own, so that no solve stalls a frame (a person's
+        session, or one paced in real time); otherwise in the session's process
+        (:class:`study.lab.planner.InlinePlanner`), the same advice without the process's
+        start-up and round trips (docs/design.md §13.1).
     """
 
     realtime: bool = True
@@ -92,6 +97,7 @@ class LiveSettings:
     preview_s: float = 2.0
     render: bool = True
     warm_up: bool = True
+    planner_process: bool = True
 
 
 @dataclass(frozen=True)
@@ -163,7 +169,7 @@ class BlockDrive:
         self.shown = AdviceShown(settings.advice, settings.preview_s, self.vp, self.step_s)
 
     # -- planner -----------------------------------------------------------------------
-    def prepare(self, planner: PlannerProcess) -> None:
+    def prepare(self, planner: PlannerProcess | InlinePlanner) -> None:
         """Configure the session's planner for this block (during the instruction screen)."""
         if not self.advising:
             return

@@ -158,19 +158,41 @@ class DriverModelInUse:
             self.learned = False
 
 
-def _serve(connection) -> None:
-    """The planner process: ``configure`` builds a block's controller, ``plan`` advises.
+class Planning:
+    """A session's planning, wherever it runs: a block's controller and the driver model it plans with.
 
-    ``("configure", spec, (first, model, warm))`` builds the block's controller, planning
-    with ``model`` from the start when one is given, and with ``warm`` first builds every
-    problem it may need (:func:`warm_up`); ``("plan", observation,
-    model)`` advises, with ``model`` as :meth:`DriverModelInUse.use` takes it.
+    ``configure`` builds a block's controller, planning with ``model`` from the start when
+    one is given, and with ``warm`` first builds every problem it may need
+    (:func:`warm_up`); ``plan`` advises, with ``model`` as :meth:`DriverModelInUse.use`
+    takes it.
+    """
+
+    def __init__(self):
+        self.controller = self.in_use = None
+
+    def configure(self, spec: PlannerSpec, first: Observation, model, warm: bool) -> None:
+        if warm:
+            throwaway = build_controller(spec)
+            DriverModelInUse(throwaway).use(model)
+            warm_up(throwaway, first, with_response=spec.driver_response)
+        self.controller = build_controller(spec)  # it has given no advice yet (the warm-up's is not)
+        self.in_use = DriverModelInUse(self.controller)
+        self.in_use.use(model)
+
+    def plan(self, observation: Observation, model) -> Advice:
+        self.in_use.use(model)
+        return self.controller.advise(observation)
+
+
+def _serve(connection) -> None:
+    """The planner process: ``("configure", spec, (first, model, warm))`` and
+    ``("plan", observation, model)`` messages, answered as :class:`Planning` does.
 
     Ctrl-C is the session's to handle, so it is ignored here; a failure is sent back as
     ``("error", line)``; the session's end (a closed or broken pipe) ends the process quietly.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    controller = in_use = None
+    planning = Planning()
     try:
         while True:
             message = connection.recv()
@@ -179,18 +201,10 @@ def _serve(connection) -> None:
             kind, payload, extra = message
             try:
                 if kind == "configure":
-                    first, model, warm = extra
-                    if warm:
-                        throwaway = build_controller(payload)
-                        DriverModelInUse(throwaway).use(model)
-                        warm_up(throwaway, first, with_response=payload.driver_response)
-                    controller = build_controller(payload)  # it has given no advice yet (the warm-up's is not)
-                    in_use = DriverModelInUse(controller)
-                    in_use.use(model)
+                    planning.configure(payload, *extra)
                     answer = "ready"
                 else:
-                    in_use.use(extra)
-                    answer = controller.advise(payload)
+                    answer = planning.plan(payload, extra)
             except Exception as exc:
                 if os.environ.get("DRIVERLOOP_DEBUG"):
                     traceback.print_exc()
@@ -308,3 +322,57 @@ class PlannerProcess:
             self._process.terminate()
             self._process.join(timeout=5.0)
         self._connection.close()
+
+
+class InlinePlanner:
+    """The planner of a session with no real-time deadline, in the session's own process.
+
+    A headless session that is not paced in real time waits for every answer, so a
+    planner process would only add its start-up and a round trip per step; this one has
+    :class:`PlannerProcess`'s interface and solves at :meth:`submit`, with the same
+    controllers and so the same advice (docs/design.md §12.6). A failure is raised as
+    :class:`PlannerError`, as the process's is.
+    """
+
+    def __init__(self):
+        self._planning = Planning()
+        self._answer = None
+        self.pending, self._asked_step, self.answered_step = False, None, None
+
+    pid = None
+
+    def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0, model=None,
+                  warm: bool = True) -> None:
+        """As :meth:`PlannerProcess.configure` (``timeout_s`` is not needed: it returns when built)."""
+        self._call(self._planning.configure, spec, first, model, warm)
+        self.pending = False
+
+    def submit(self, observation: Observation, model=None) -> None:
+        """Solve for ``observation.step`` now; :meth:`wait` hands the advice over."""
+        self._answer = self._call(self._planning.plan, observation, model)
+        self.pending, self._asked_step = True, observation.step
+
+    def poll(self) -> Advice | None:
+        return self.wait()
+
+    def wait(self, timeout_s: float | None = None) -> Advice | None:
+        if not self.pending:
+            return None
+        self.pending, self.answered_step = False, self._asked_step
+        return self._answer
+
+    def finish_block(self) -> None:
+        self.pending = False
+
+    def close(self) -> None:
+        pass
+
+    @staticmethod
+    def _call(function, *args):
+        try:
+            return function(*args)
+        except Exception as exc:  # as the planner process reports it
+            if os.environ.get("DRIVERLOOP_DEBUG"):
+                traceback.print_exc()
+            raise PlannerError("the planner failed: "
+                               + traceback.format_exception_only(type(exc), exc)[-1].strip()) from None

@@ -35,7 +35,7 @@ from study.lab.hud import Hud
 from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
-from study.lab.planner import PlannerProcess
+from study.lab.planner import InlinePlanner, PlannerProcess
 from study.recording.bids import check_run_folder, profile_stem, session_folder
 from study.recording.dataset import record_participant
 from study.recording.protocol import Protocol, participant_number
@@ -157,7 +157,7 @@ def run_session(options: SessionOptions) -> SessionResult:
     session_dir = session_folder(options.out, options.participant, options.session)
     record_participant(options.out, options.participant, group, software_version())
     hud = Hud(options.window, options.fullscreen)
-    planner = PlannerProcess()
+    planner = PlannerProcess() if options.live.planner_process else InlinePlanner()
     stop = {"now": False}
     results, fitted, ended_early, open_run, drive = [], [], None, None, None
     try:
