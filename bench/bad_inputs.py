@@ -8,8 +8,9 @@ input of issue 11 (sizes that never finish, values that make no sense, output pl
 that cannot be written, deeply nested JSON, protocols checked whole, participant ids,
 names that become paths, malformed TOML, malformed tables for ``fit``, flags out of
 range, reruns into recorded results, and argparse's own flag syntax), then issue 12's
-``analysis`` and issue 20's ``holds`` (reproductions of bad recordings, sessions and
-recoveries that must stay refused with nothing changed). Each case runs
+``analysis``, issue 20's ``holds`` (reproductions of bad recordings, sessions and
+recoveries that must stay refused with nothing changed) and issue 18's ``cohort`` (kinds,
+counts, numbering, and roots a cohort must not mix into). Each case runs
 ``driverloop`` as a subprocess in a fresh temporary folder (cwd ``<root>/a/b/c/work``,
 ``TMPDIR=<root>/tmp``) with ``SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy
 MPLBACKEND=Agg``, a timeout, and a cap on its address space, and passes when
@@ -47,6 +48,7 @@ from pathlib import Path
 from typing import Callable
 
 import bad_input_analysis
+import bad_input_cohort
 import bad_input_files
 import bad_input_flags
 import bad_input_holds
@@ -57,21 +59,21 @@ from bad_input_kit import FOLDER, ROOT, Case, grid
 
 
 def corpus() -> list[Case]:
-    """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``
-    and issue 20's ``holds``.
+    """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``,
+    issue 20's ``holds`` and issue 18's ``cohort``.
 
     Returns
     -------
     list of Case
         The cases of ``sizes``, ``nonsense``, ``output``, ``json``, ``protocol``,
         ``participant``, ``names``, ``toml``, ``tables``, ``flags``, ``resume``,
-        ``flag-syntax``, ``analysis`` and ``holds``, in that order.
+        ``flag-syntax``, ``analysis``, ``holds`` and ``cohort``, in that order.
     """
     values, places, files, flags = bad_input_values, bad_input_places, bad_input_files, bad_input_flags
     return (values.sizes() + values.nonsense() + places.output() + files.json_profiles() + files.protocols()
             + places.participants() + places.names() + files.tomls() + files.tables() + flags.flags()
             + bad_input_reruns.reruns() + flags.flag_syntax() + bad_input_analysis.analysis()
-            + bad_input_holds.holds())
+            + bad_input_holds.holds() + bad_input_cohort.cohort())
 
 
 FIXTURES = {
@@ -79,6 +81,7 @@ FIXTURES = {
     "reproduce": [("reproduce", "--runs", "1", "--scenarios", "1", "--controllers", "glosa", "--duration", "5",
                    "--workers", "1", "--out", "R")],
     "sweep": [("sweep", "grid.toml", "--workers", "1", "--out", "W")],
+    **bad_input_cohort.FIXTURES,
 }
 
 
@@ -112,6 +115,7 @@ def build_fixtures(names_: set[str], folder: Path, memory_gb: float) -> dict[str
         tmp = folder / f"{name}-tmp"
         tmp.mkdir()
         for argv in FIXTURES[name]:
+            argv = [a.replace("{bench}", str(ROOT / "bench")) for a in argv]
             done = subprocess.run([*command(), *argv], cwd=target, env=environment(tmp), capture_output=True,
                                   text=True, timeout=600, preexec_fn=limit_memory(memory_gb))
             if done.returncode != 0:

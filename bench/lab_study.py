@@ -1,26 +1,23 @@
-"""The study benchmark: synthetic HUD participants into one recordings root, then ``driverloop analyze`` (docs/design.md §12.5).
+"""The study benchmark: ``driverloop cohort`` of synthetic participants, then ``driverloop analyze`` (design §13).
 
-Run: python bench/lab_study.py [--participants 12] [--duration S] [--jobs 2] [--kind pedal|keyboard]
-         [--keyboard-mode ramp|lever] [--error-scale CONDITION=FACTOR ...] [--out DIR] [--json FILE]
+Run: python bench/lab_study.py [--participants 12] [--kinds pedal,keyboard-ramp,keyboard-lever] [--duration S]
+         [--workers 2 | --scheduler ADDR] [--error-scale CONDITION=FACTOR ...] [--out DIR] [--json FILE]
 
-Participants P01..PN of one kind drive the default protocol headless (``driverloop session
---synthetic KIND``, with ``--error-scale`` passed on: a planted effect, their errors FACTOR
-times larger in that condition's blocks), ``--jobs`` at a time as ``driverloop``
-subprocesses, all into one recordings root, as a lab's sessions are: the root's BIDS files
-(``dataset_description.json``, ``participants.tsv``) are shared. All experimental blocks of
-the default protocol share seed 1 (the same lights), and the participants' parameters are
-drawn from their number, so a rerun prints the same table. Then ``driverloop analyze ROOT
---out ROOT/analysis`` analyzes the whole root.
+Per kind, participants P01..PN drive the default protocol headless into a root of their
+own (``driverloop cohort --synthetic KIND``, with ``--error-scale`` passed on: a planted
+effect, their errors FACTOR times larger in that condition's blocks), which ``driverloop
+analyze ROOT --power-effect 1`` and ``--power-effect 2`` then analyze. All experimental
+blocks of the default protocol share seed 1 (the same lights), and the participants'
+parameters are drawn from their number, so a rerun prints the same table (a rerun into
+the same ``--out`` resumes the cohorts).
 
-The table gives, per contrast and method (paired t, BCa bootstrap, mixed model), the
-estimate of the mpg difference with its 95% interval and the participants paired, then the
-condition means with their t intervals, then the wall time of the sessions and of the
-analysis. A planted effect in condition A moves the contrast A - passive by a known sign:
-for pedal participants down (a noisier foot wastes fuel; with 6 participants and 30 s
-blocks, paper-smpc x5 gives -12.8 mpg against -0.1 unplanted), for keyboard participants
-up (a band 5 times wider lets them coast past the braking the capped advice asks for:
-+30.3 mpg against +0.1). The planted condition's later blocks move too: the session's
-personal model learns from the planted block's errors.
+The table gives, per kind, contrast and method (paired t, BCa bootstrap, mixed model), the
+estimate of the mpg difference with its 95% interval and the participants paired, the
+minimal detectable effect at 80% power and the participants needed for the observed effect
+and for 1 and 2 mpg; then the wall time of each cohort and analysis, and in all. A planted
+effect in condition A moves the contrast A - passive by a known sign: for pedal
+participants down (a noisier foot wastes fuel), for keyboard participants up (a wider band
+lets them coast past the braking the capped advice asks for).
 
 (The file is ``lab_study.py``: a ``bench/study.py`` would shadow the ``study`` package for
 every script run from bench/, whose folder Python puts first on the path.)
@@ -28,70 +25,29 @@ every script run from bench/, whose folder Python puts first on the path.)
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import pandas as pd
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-
-import population as pop  # noqa: E402
-from session import json_file  # noqa: E402
-from study.errors import InputError  # noqa: E402
-from study.lab.session import SCALED_PARTICIPANTS, error_scales  # noqa: E402
-from study.lab.protocol import load_protocol  # noqa: E402
-
 DRIVERLOOP = [sys.executable, "-m", "study.cli"]
-PROTOCOL = "default"
+ENV = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "MPLBACKEND": "Agg"}
+KINDS = {"pedal": ("pedal",), "keyboard-ramp": ("keyboard", "--keyboard-mode", "ramp"),
+         "keyboard-lever": ("keyboard", "--keyboard-mode", "lever")}
+EFFECTS_MPG = (1.0, 2.0)
 
 
-def session_argv(participant: str, root: Path, kind: str, keyboard_mode: str, duration_s: float | None,
-                 scales: tuple[tuple[str, float], ...]) -> list[str]:
-    """The ``driverloop session`` command line of one participant's session into ``root``."""
-    return [*DRIVERLOOP, "session", "--participant", participant, "--headless", "--synthetic", kind,
-            *(("--keyboard-mode", keyboard_mode) if kind == "keyboard" else ()),
-            *(("--duration", f"{duration_s:g}") if duration_s is not None else ()),
-            *(a for condition, factor in scales for a in ("--error-scale", f"{condition}={factor:g}")),
-            "--out", str(root)]
-
-
-def run_sessions(argvs: dict[str, list[str]], jobs: int) -> dict[str, float]:
-    """Run each participant's session, ``jobs`` at a time; each one's wall time (s).
-
-    Each finished session is reported on stderr. Raises RuntimeError naming the participant
-    and the end of their stderr if a session fails (those not yet started are cancelled).
-    """
-    def one(participant: str) -> float:
-        started = time.perf_counter()
-        done = subprocess.run(argvs[participant], capture_output=True, text=True, env=pop.ENV)
-        if done.returncode != 0:
-            raise RuntimeError(f"session of {participant}: exit {done.returncode}\n"
-                               + "\n".join(done.stderr.strip().splitlines()[-8:]))
-        wall_s = time.perf_counter() - started
-        print(f"  {participant}: {wall_s:.0f} s", file=sys.stderr, flush=True)
-        return wall_s
-
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        futures = {pool.submit(one, p): p for p in argvs}
-        try:
-            return {futures[f]: f.result() for f in as_completed(futures)}
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-
-
-def analyze(root: Path, out: Path) -> None:
-    """``driverloop analyze root --out out``; RuntimeError with its stderr if it fails."""
-    done = subprocess.run([*DRIVERLOOP, "analyze", str(root), "--out", str(out)], capture_output=True, text=True,
-                          env=pop.ENV)
+def driverloop(*argv: str) -> float:
+    """Run ``driverloop argv`` (its progress bar passed through); its wall time (s). RuntimeError if it fails."""
+    started = time.perf_counter()
+    done = subprocess.run([*DRIVERLOOP, *argv], stdout=subprocess.PIPE, text=True, env=ENV)
     if done.returncode != 0:
-        raise RuntimeError(f"driverloop analyze {root}: exit {done.returncode}\n" + done.stderr.strip())
+        raise RuntimeError(f"driverloop {' '.join(argv)}: exit {done.returncode}")
+    return time.perf_counter() - started
 
 
 def interval(value: float, low: float, high: float) -> str:
@@ -103,92 +59,90 @@ def interval(value: float, low: float, high: float) -> str:
     return f"{value:.2f} [{low:.2f}, {high:.2f}]"
 
 
-def table_lines(contrasts: pd.DataFrame, conditions: pd.DataFrame) -> list[str]:
-    """The printed table: per contrast and method the estimate and interval, then the condition means."""
-    lines = [f"{'contrast':<22}{'method':<15}{'estimate_mpg [95% interval]':<32}{'n':>3}  note"]
-    for _, r in contrasts.iterrows():
-        note = r.get("note")
-        lines.append(f"{r['contrast']:<22}{r['method']:<15}{interval(r['estimate_mpg'], r['ci_low'], r['ci_high']):<32}{int(r['n_participants']):>3}  "
-                     f"{'' if pd.isna(note) else note}")
-    lines += ["", f"{'condition':<14}{'mean_mpg [95% t]':<30}{'runs':>5}{'participants':>13}{'rms_error_mps2':>15}"]
-    for _, r in conditions.iterrows():
-        rms = r.get("mean_rms_error_mps2")
-        lines.append(f"{r['condition']:<14}{interval(r['mean_mpg'], r['ci_low'], r['ci_high']):<30}{int(r['n_runs']):>5}"
-                     f"{int(r['n_participants']):>13}{'' if pd.isna(rms) else f'{rms:.3f}':>15}")
+def count(value) -> str:
+    return "n/a" if pd.isna(value) else f"{int(value)}"
+
+
+def study(kind: str, args, root: Path) -> dict:
+    """One kind's cohort and its analyses: the contrasts with the N needed for each effect, and the wall times."""
+    where = ("--scheduler", args.scheduler) if args.scheduler else ("--workers", str(args.workers))
+    cohort_s = driverloop("cohort", "--synthetic", *KINDS[kind], "--participants", str(args.participants),
+                          *(("--duration", f"{args.duration:g}") if args.duration else ()),
+                          *(a for scale in args.error_scale for a in ("--error-scale", scale)), *where,
+                          "--out", str(root / kind))
+    analysis_s, contrasts = 0.0, None
+    for effect in EFFECTS_MPG:
+        out = root / f"{kind}-analysis-{effect:g}mpg"
+        analysis_s += driverloop("analyze", str(root / kind), "--out", str(out), "--overwrite",
+                                 "--power-effect", f"{effect:g}")
+        table = pd.read_csv(out / "contrasts.tsv", sep="\t", na_values="n/a")
+        if contrasts is None:
+            contrasts = table.drop(columns=["n_needed_80_at_effect"])
+        contrasts[f"n_needed_80_at_{effect:g}mpg"] = table["n_needed_80_at_effect"]
+    return {"kind": kind, "contrasts": contrasts, "cohort_s": cohort_s, "analysis_s": analysis_s}
+
+
+def table_lines(results: list[dict]) -> list[str]:
+    """Per kind, contrast and method: the estimate, its interval, N, the MDE and the N needed."""
+    head = (f"{'kind':<16}{'contrast':<22}{'method':<15}{'estimate_mpg [95% interval]':<32}{'n':>4}"
+            f"{'mde_80':>8}{'n_obs':>7}" + "".join(f"{f'n_{e:g}mpg':>8}" for e in EFFECTS_MPG))
+    lines = [head]
+    for result in results:
+        for _, r in result["contrasts"].iterrows():
+            lines.append(f"{result['kind']:<16}{r['contrast']:<22}{r['method']:<15}"
+                         f"{interval(r['estimate_mpg'], r['ci_low'], r['ci_high']):<32}{int(r['n_participants']):>4}"
+                         f"{'n/a' if pd.isna(r['mde_mpg_80']) else f'{r.mde_mpg_80:.2f}':>8}"
+                         f"{count(r['n_needed_80']):>7}"
+                         + "".join(f"{count(r[f'n_needed_80_at_{e:g}mpg']):>8}" for e in EFFECTS_MPG))
     return lines
-
-
-def _empty_folder(text: str) -> Path:
-    """A folder that does not exist yet or is empty: the study's root."""
-    path = Path(text)
-    if path.exists() and (not path.is_dir() or any(path.iterdir())):
-        raise argparse.ArgumentTypeError(f"{text!r} is not an empty folder (the study's root is made afresh)")
-    return path
 
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--participants", type=int, default=12,
-                   help="participants P01..PN (default 12; a multiple of the protocol's 6 counterbalancing groups "
-                        "balances the orders)")
+                   help="participants P01..PN per kind (default 12; a multiple of the protocol's 6 counterbalancing "
+                        "groups balances the orders)")
+    p.add_argument("--kinds", default="pedal",
+                   help=f"comma-separated, among {', '.join(KINDS)} (default pedal)")
     p.add_argument("--duration", type=float, help="every block's duration (s; default: the protocol's)")
-    p.add_argument("--jobs", type=int, default=2, help="sessions run at once (default 2)")
-    p.add_argument("--kind", choices=SCALED_PARTICIPANTS, default="pedal", help="the participants (default pedal)")
-    p.add_argument("--keyboard-mode", choices=pop.KEYBOARD_MODES, default="ramp",
-                   help="the keyboard participants' keyboard (default ramp)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=2, help="local processes per cohort (default 2)")
+    where.add_argument("--scheduler", help="a Dask scheduler's address, for the cohorts")
     p.add_argument("--error-scale", action="append", default=[], metavar="CONDITION=FACTOR",
                    help="a planted effect: errors FACTOR times larger in that condition's blocks (repeatable)")
-    p.add_argument("--out", type=_empty_folder,
-                   help="the study's root, kept (default: a new temporary folder, kept and printed)")
-    p.add_argument("--json", type=json_file, help="write the tables and timings to this file")
+    p.add_argument("--out", type=Path, help="the studies' folder, kept (default: a new temporary folder, printed)")
+    p.add_argument("--json", type=Path, help="write the tables and timings to this file")
     return p
 
 
 def main(argv=None) -> int:
     p = parser()
     args = p.parse_args(argv)
-    if not 1 <= args.participants <= 99:
-        p.error(f"--participants: expected 1 to 99, got {args.participants}")
-    if args.duration is not None and not 0 < args.duration <= 3600:
-        p.error(f"--duration: expected seconds in (0, 3600], got {args.duration:g}")
-    if not 1 <= args.jobs <= 64:
-        p.error(f"--jobs: expected 1 to 64, got {args.jobs}")
-    protocol = load_protocol(PROTOCOL)
-    try:
-        scales = error_scales(args.error_scale, args.kind, protocol)
-    except InputError as exc:
-        p.error(str(exc))
+    kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
+    if not kinds or any(k not in KINDS for k in kinds):
+        p.error(f"--kinds: expected names among {', '.join(KINDS)}, got {args.kinds!r}")
     root = args.out or Path(tempfile.mkdtemp(prefix="driverloop-study-"))
-    ids = pop.participants(args.participants)
-    groups = protocol.groups()
-    who = args.kind + (f" ({args.keyboard_mode})" if args.kind == "keyboard" else "")
-    planted = ", ".join(f"{c} x{f:g}" for c, f in scales) or "none"
-    print(f"study benchmark: {len(ids)} {who} participant(s) {ids[0]}..{ids[-1]}, protocol {PROTOCOL}, blocks "
-          f"{'as in the protocol' if args.duration is None else f'{args.duration:g} s'}, {args.jobs} job(s); "
-          f"planted error scale: {planted}; counterbalancing {groups} group(s), "
-          f"{'balanced' if len(ids) % groups == 0 else f'NOT balanced: use a multiple of {groups}'}; root {root}",
-          flush=True)
+    print(f"study benchmark: {args.participants} participant(s) of {', '.join(kinds)}, default protocol, blocks "
+          f"{'as in the protocol' if args.duration is None else f'{args.duration:g} s'}, "
+          f"{args.scheduler or f'{args.workers} worker(s)'}; planted: {', '.join(args.error_scale) or 'none'}; "
+          f"root {root}", flush=True)
     started = time.perf_counter()
-    session_s = run_sessions({p_: session_argv(p_, root, args.kind, args.keyboard_mode, args.duration, scales)
-                              for p_ in ids}, args.jobs)
-    sessions_wall_s = time.perf_counter() - started
-    out = root / "analysis"
-    analyze(root, out)
-    analysis_wall_s = time.perf_counter() - started - sessions_wall_s
-    contrasts = pd.read_csv(out / "contrasts.tsv", sep="\t", na_values="n/a")
-    conditions = pd.read_csv(out / "conditions.tsv", sep="\t", na_values="n/a")
-    print("\n".join(table_lines(contrasts, conditions)))
-    print(f"\nwall time: sessions {sessions_wall_s:.0f} s (mean {sum(session_s.values()) / len(session_s):.0f} s "
-          f"each, {args.jobs} at a time), analysis {analysis_wall_s:.0f} s; report {out / 'report.md'}")
+    results = [study(kind, args, root) for kind in kinds]
+    total_s = time.perf_counter() - started
+    print("\n".join(table_lines(results)))
+    print("\n(n: participants paired; mde_80: the least effect (mpg) a paired t test of them detects with 80% "
+          "power at alpha 0.05; n_obs, n_1mpg, n_2mpg: participants needed for 80% power at the observed effect, "
+          "1 and 2 mpg)")
+    for r in results:
+        print(f"wall time {r['kind']}: cohort {r['cohort_s']:.0f} s, analyses {r['analysis_s']:.0f} s")
+    print(f"wall time in all: {total_s:.0f} s")
     if args.json:
-        document = {"settings": {"participants": len(ids), "duration_s": args.duration, "jobs": args.jobs,
-                                 "kind": args.kind,
-                                 "keyboard_mode": args.keyboard_mode if args.kind == "keyboard" else None,
-                                 "error_scale": dict(scales), "protocol": PROTOCOL, "root": str(root)},
-                    "contrasts": contrasts.to_dict(orient="records"),
-                    "conditions": conditions.to_dict(orient="records"),
-                    "wall_s": {"sessions": sessions_wall_s, "analysis": analysis_wall_s, "per_session": session_s}}
-        Path(args.json).write_text(json.dumps(pop.finite_json(document), indent=1, allow_nan=False) + "\n")
+        document = {"settings": {"participants": args.participants, "kinds": kinds, "duration_s": args.duration,
+                                 "workers": args.scheduler or args.workers, "error_scale": args.error_scale,
+                                 "root": str(root)},
+                    "results": [{**r, "contrasts": json.loads(r["contrasts"].to_json(orient="records"))}
+                                for r in results], "wall_s": total_s}
+        args.json.write_text(json.dumps(document, indent=1) + "\n")
         print(f"wrote {args.json}")
     return 0
 

@@ -42,7 +42,9 @@ if profile: profile.disable()
 wall2, cpu2 = time.perf_counter(), time.process_time()
 stats = ""
 if profile:
-    out = io.StringIO(); pstats.Stats(profile, stream=out).sort_stats("tottime").print_stats(top); stats = out.getvalue()
+    out = io.StringIO()
+    pstats.Stats(profile, stream=out).sort_stats("tottime").print_stats(top)
+    stats = out.getvalue()
 print(json.dumps({"code": code, "import_wall_s": wall1 - wall0, "import_cpu_s": cpu1 - cpu0,
                   "session_wall_s": wall2 - wall1, "session_cpu_s": cpu2 - cpu1, "profile": stats}))
 """

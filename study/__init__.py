@@ -4,7 +4,8 @@
   :mod:`~study.names` (names and seeds that reach files), :mod:`~study.configfile`
   (TOML into frozen dataclasses), :mod:`~study.scenario` (a scenario's configuration),
   :mod:`~study.episodes` (one scenario run to its episode), :mod:`~study.statistics`
-  (paired comparisons) and :mod:`~study.figures` (shared plotting).
+  (paired comparisons), :mod:`~study.figures` (shared plotting) and
+  :mod:`~study.executor` (independent tasks on local processes or a Dask cluster).
 * :mod:`study.headless`: many episodes with no person (``simulate``, ``reproduce``,
   ``sweep``, ``bench``).
 * :mod:`study.recording`: the lab recording format, for its writer and its readers.

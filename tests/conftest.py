@@ -6,7 +6,8 @@ os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-SLOWEST_FIRST = ("test_study_in_ci.py", "test_followable_session.py", "test_mpc.py", "test_bench_population.py",
+SLOWEST_FIRST = ("test_study_in_ci.py", "test_cohort.py", "test_followable_session.py", "test_mpc.py",
+                 "test_bench_population.py",
                  "test_recording_holds.py", "test_lab_session.py", "test_analyze_holds.py", "test_bench_warm_start.py",
                  "test_fast_session.py", "test_lab_signals.py", "test_study_signals.py")
 """The test files that take longest (``pytest --durations``), started first: the two workers of

@@ -22,7 +22,7 @@ CHECKED = [*ORDER, "bench", "tests"]
 """The folders whose modules are held to the size cap and the cycle check."""
 MAX_LINES = 600
 RECORDING_MAY_IMPORT = ("sim", "drivermodel", "driverloop_data", "study.recording")
-RECORDING_MAY_IMPORT_CORE = {"study", "study.errors", "study.names", "study.configfile"}
+RECORDING_MAY_IMPORT_CORE = {"study", "study.errors", "study.names", "study.configfile", "study.fingerprint"}
 """What the recording format may import (packages, and modules of the core): the world, the driver models below study (for the
 bin limits), the data package and the light part of the study core; never assist (CasADi),
 study.scenario (which builds controllers), the lab, the analysis or the command line."""

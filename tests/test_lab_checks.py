@@ -9,7 +9,7 @@ from drivermodel.synthetic import PAPER_TRANSITION
 from sim.messages import Observation
 from study.cli import calibrate, main
 from study.lab.calibration import CalibrationError, calibrate_from_samples
-from study.lab.planner import PlannerError, PlannerProcess, PlannerSpec, build_controller
+from study.lab.planner import InlinePlanner, PlannerError, PlannerProcess, PlannerSpec, build_controller
 from study.lab.protocol import load_protocol
 
 NO_ADVICE = ('counterbalance = "fixed"\nlead_vehicle_gap_m = 0.0\n'
@@ -130,6 +130,21 @@ def test_an_error_inside_the_planner_process_is_raised_in_the_session_as_a_plann
     finally:
         planner.close()
     assert not planner._process.is_alive()
+
+
+def test_the_inline_planner_reports_a_failure_as_the_planner_process_does():
+    observation = Observation(vehicle=1, step=0, time_s=0.0, step_s=0.5, position_m=0.0, speed_mps=10.0,
+                              spat=None, predecessor=None, last_error_mps2=None)
+    spec = PlannerSpec("no-such-scenario", "passive", "paper-scenario-1", 1)
+    messages = []
+    for planner in (PlannerProcess(), InlinePlanner()):
+        try:
+            with pytest.raises(PlannerError) as raised:
+                planner.configure(spec, observation, 60.0)
+            messages.append(str(raised.value))
+        finally:
+            planner.close()
+    assert messages[0] == messages[1] and "no-such-scenario" in messages[0]
 
 
 STILL = np.zeros((30, 3))

@@ -26,8 +26,8 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-COMMANDS = ("simulate", "reproduce", "sweep", "tree", "fit", "profile", "bench", "session", "calibrate", "recover",
-            "analyze")
+COMMANDS = ("simulate", "reproduce", "sweep", "tree", "fit", "profile", "bench", "session", "cohort", "calibrate",
+            "recover", "analyze")
 """Every subcommand, in the order ``driverloop --help`` lists them; each is the module
 ``study.cli.<name>``, with ``add_parser(subparsers)`` and ``run(args)``."""
 

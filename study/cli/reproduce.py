@@ -6,7 +6,7 @@ from sim.files import write_json_atomically
 from study.cli._outputs import output_folder
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
-from study.headless.executor import checked_scheduler, checked_workers, default_workers
+from study.executor import checked_scheduler, checked_workers, default_workers
 from study.headless.figures import plot_reproduction
 from study.headless.report import build_report
 from study.headless.tasks import EpisodeFolder, EpisodeTask, collect, run_pending

@@ -81,18 +81,7 @@ def run(args) -> int:
     session_label(args.session)
     if args.headless and not args.synthetic:
         raise InputError(f"--headless: needs --synthetic {SYNTHETIC_FORM} (nobody is at the pedals)")
-    if args.synthetic is not None and not (args.synthetic in (*PARTICIPANT_KINDS, "human")
-                                           or args.synthetic.startswith("markov:")):
-        raise InputError(f"--synthetic {shown(args.synthetic)}: expected {SYNTHETIC_FORM}")
-    if args.keyboard_mode not in KEYBOARD_MODES:
-        raise InputError(f"--keyboard-mode {shown(args.keyboard_mode)}: expected {' or '.join(KEYBOARD_MODES)}")
-    if args.advice is not None and args.advice not in ADVICE_MODES:
-        raise InputError(f"--advice {shown(args.advice)}: expected {' or '.join(ADVICE_MODES)}")
-    if args.synthetic and args.synthetic.startswith("markov:"):
-        try:
-            load_profile(args.synthetic.partition(":")[2])
-        except ProfileError as exc:
-            raise InputError(f"--synthetic {args.synthetic}: {exc}") from None
+    check_driver_choices(args)
     if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
         raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
     if not 0 <= args.speed_noise <= MAX_SPEED_NOISE_MPS:
@@ -118,14 +107,11 @@ def run(args) -> int:
         output_folder(args.screenshot, "--screenshot")
     if args.advice is not None:
         protocol = replace(protocol, advice=args.advice)
-    live = LiveSettings(realtime=args.realtime or not args.headless, speed_noise_mps=args.speed_noise,
-                        screenshot_dir=args.screenshot, screenshot_every_s=args.screenshot_every,
-                        population_profile=protocol.population_profile,
-                        planner_settings=protocol.planner_settings, advice=protocol.advice,
-                        preview_s=protocol.preview_s,
-                        render=not args.headless or args.realtime or args.screenshot is not None,
-                        warm_up=not args.headless or args.realtime,
-                        planner_process=not args.headless or args.realtime)
+    deadline = not args.headless or args.realtime  # frames paced by the wall clock: a person may be watching
+    live = LiveSettings.for_protocol(protocol, realtime=deadline, speed_noise_mps=args.speed_noise,
+                                     screenshot_dir=args.screenshot, screenshot_every_s=args.screenshot_every,
+                                     render=deadline or args.screenshot is not None, warm_up=deadline,
+                                     planner_process=deadline)
     result = run_session(SessionOptions(
         participant=args.participant, session=args.session, out=out, protocol=protocol,
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,
@@ -147,6 +133,22 @@ def run(args) -> int:
         print(f"the participant ended the session (Esc) {result.ended_early}"
               + ("; its run is marked aborted" if not result.ended_early.startswith("after") else ""))
     return 0
+
+
+def check_driver_choices(args) -> None:
+    """``--synthetic``, ``--keyboard-mode`` and ``--advice`` as given, or InputError naming the one at fault."""
+    if args.synthetic is not None and not (args.synthetic in (*PARTICIPANT_KINDS, "human")
+                                           or args.synthetic.startswith("markov:")):
+        raise InputError(f"--synthetic {shown(args.synthetic)}: expected {SYNTHETIC_FORM}")
+    if args.keyboard_mode not in KEYBOARD_MODES:
+        raise InputError(f"--keyboard-mode {shown(args.keyboard_mode)}: expected {' or '.join(KEYBOARD_MODES)}")
+    if args.advice is not None and args.advice not in ADVICE_MODES:
+        raise InputError(f"--advice {shown(args.advice)}: expected {' or '.join(ADVICE_MODES)}")
+    if args.synthetic and args.synthetic.startswith("markov:"):
+        try:
+            load_profile(args.synthetic.partition(":")[2])
+        except ProfileError as exc:
+            raise InputError(f"--synthetic {args.synthetic}: {exc}") from None
 
 
 def window_size(text: str) -> tuple[int, int]:

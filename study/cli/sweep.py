@@ -6,7 +6,7 @@ from pathlib import Path
 from sim.files import write_json_atomically
 from study.cli._outputs import output_folder
 from study.cli._subcommand import add_subcommand
-from study.headless.executor import checked_scheduler, checked_workers, default_workers
+from study.executor import checked_scheduler, checked_workers, default_workers
 from study.headless.figures import plot_sweep
 from study.headless.grid import load_grid, summary_table
 from study.headless.tasks import EpisodeFolder, collect, run_pending

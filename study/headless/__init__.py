@@ -2,7 +2,6 @@
 
 * :mod:`~study.headless.tasks`: an episode as a task, its records, and the run loop of
   ``reproduce`` and ``sweep`` (:func:`~study.headless.tasks.run_pending`);
-* :mod:`~study.headless.executor`: local processes or a Dask cluster;
 * :mod:`~study.headless.grid`: a sweep's grid;
 * :mod:`~study.headless.files`: one episode's files (``trajectory.parquet``, ``summary.json``);
 * :mod:`~study.headless.report` and :mod:`~study.headless.figures`: a reproduction's

@@ -14,7 +14,6 @@ refused, naming the first setting that differs, unless the rerun overwrites it.
 """
 
 import contextlib
-import hashlib
 import json
 import time
 from collections import Counter
@@ -29,7 +28,8 @@ from sim import software_version
 from sim.files import write_json_atomically
 from study.episodes import run_scenario
 from study.errors import InputError
-from study.headless.executor import run_all
+from study.executor import run_all
+from study.fingerprint import configuration_hash, first_difference, short
 from study.scenario import Scenario
 
 SUMMARY_COLUMNS = (
@@ -72,22 +72,6 @@ class EpisodeTask:
         """What the episode's numbers depend on: the resolved scenario, the seed and the
         software version (JSON-able)."""
         return {"scenario": asdict(self.scenario), "seed": self.seed, "software_version": software_version()}
-
-
-def configuration_hash(configuration: dict) -> str:
-    """SHA-256 of a configuration in canonical JSON (sorted keys; ``20`` and ``20.0`` alike)."""
-    text = json.dumps(_canonical(configuration), sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def _canonical(value):
-    if isinstance(value, dict):
-        return {str(k): _canonical(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_canonical(v) for v in value]
-    if isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    return value
 
 
 @dataclass(frozen=True)
@@ -255,39 +239,19 @@ class EpisodeFolder:
         return doc
 
 
-_ABSENT = object()
-
-
 def _difference(recorded: dict, configuration: dict) -> str:
     """How a record's configuration differs from ``configuration``, phrased to follow "was"."""
     old = recorded.get("configuration")
     if not isinstance(old, dict) or "configuration_hash" not in recorded:
         return "recorded by an older driverloop without a configuration hash"
-    old_flat, new_flat = _flat(old.get("scenario", {})), _flat(configuration["scenario"])
-    for key in list(new_flat) + [k for k in old_flat if k not in new_flat]:
-        before, now = old_flat.get(key, _ABSENT), new_flat.get(key, _ABSENT)
-        if before is _ABSENT or now is _ABSENT or _canonical(before) != _canonical(now):
-            return f"recorded with {key}={_short(before)}, this run has {key}={_short(now)}"
+    differing = first_difference(old.get("scenario", {}), configuration["scenario"])
+    if differing is not None:
+        key, before, now = differing
+        return f"recorded with {key}={short(before)}, this run has {key}={short(now)}"
     if old.get("software_version") != configuration["software_version"]:
         return (f"recorded by software_version {old.get('software_version')}, this run is "
                 f"{configuration['software_version']}")
     return "recorded with another configuration"
-
-
-def _flat(tree, prefix: str = "") -> dict:
-    """A nested mapping as ``{dotted.key: value}``."""
-    if not isinstance(tree, dict):
-        return {prefix: tree}
-    flat = {}
-    for key, value in tree.items():
-        flat.update(_flat(value, f"{prefix}.{key}" if prefix else str(key)))
-    return flat
-
-
-def _short(value) -> str:
-    """A value for a one-line message, in JSON, cut to 60 characters."""
-    text = "(absent)" if value is _ABSENT else json.dumps(value, allow_nan=True)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def collect(tasks: list[EpisodeTask], folder: EpisodeFolder) -> pd.DataFrame:
@@ -303,7 +267,7 @@ def run_pending(folder: "EpisodeFolder", tasks: list["EpisodeTask"], overwrite: 
     The run loop of ``reproduce`` and ``sweep``: the episodes already recorded with the
     same configuration are kept (:meth:`EpisodeFolder.pending`), the others run on
     ``workers`` local processes or on the Dask cluster at ``scheduler``
-    (:func:`study.headless.executor.run_all`), and this process writes their files.
+    (:func:`study.executor.run_all`), and this process writes their files.
 
     Returns
     -------

@@ -1,6 +1,6 @@
 """Lab sessions: a participant drives in a pygame HUD while driverloop learns their
-errors and re-plans the advice (protocols, input devices, the HUD, the recorder and
-the live loop)."""
+errors and re-plans the advice (protocols, input devices, the HUD, the planner and the
+live loop), and cohorts of synthetic participants run through a protocol headless."""
 
 import os
 

@@ -99,6 +99,20 @@ class LiveSettings:
     warm_up: bool = True
     planner_process: bool = True
 
+    @classmethod
+    def for_protocol(cls, protocol, **choices) -> "LiveSettings":
+        """The settings of a session of ``protocol``: its population profile, planner settings,
+        advice and preview, with ``choices`` (the other fields) given."""
+        return cls(population_profile=protocol.population_profile, planner_settings=protocol.planner_settings,
+                   advice=protocol.advice, preview_s=protocol.preview_s, **choices)
+
+    @classmethod
+    def unpaced(cls, protocol, **choices) -> "LiveSettings":
+        """A headless synthetic session's fast path (docs/design.md §13.1): not paced in real
+        time, no pixels, the planner in this process and its problems built as needed."""
+        return cls.for_protocol(protocol, realtime=False, render=False, warm_up=False, planner_process=False,
+                                **choices)
+
 
 @dataclass(frozen=True)
 class BlockResult:

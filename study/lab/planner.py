@@ -330,7 +330,7 @@ class InlinePlanner:
     A headless session that is not paced in real time waits for every answer, so a
     planner process would only add its start-up and a round trip per step; this one has
     :class:`PlannerProcess`'s interface and solves at :meth:`submit`, with the same
-    controllers and so the same advice (docs/design.md §12.6). A failure is raised as
+    controllers and so the same advice (docs/design.md §13.1). A failure is raised as
     :class:`PlannerError`, as the process's is.
     """
 

@@ -9,6 +9,8 @@ Its one specification is docs/recording.md. Modules:
 * :mod:`~study.recording.recorder` and :mod:`~study.recording.recover`: writing a run,
   and closing one a crash left open;
 * :mod:`~study.recording.dataset`: the root's BIDS dataset files;
+* :mod:`~study.recording.cohort_root`: a root a cohort writes into (its record, resuming,
+  participants put in place whole);
 * :mod:`~study.recording.protocol`: a protocol's structure (blocks, conditions,
   counterbalancing);
 * :mod:`~study.recording.error_logs`: recorded tracking errors read for fits.

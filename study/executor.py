@@ -1,6 +1,7 @@
-"""Running independent episodes in parallel: a local process pool, or a Dask cluster.
+"""Running independent tasks in parallel: a local process pool, or a Dask cluster.
 
-Episodes are independent given their seeds, so a study is a map over tasks. Workers
+Episodes (and a cohort's participants) are independent given their seeds, so a study is
+a map over tasks. Workers
 build their own CasADi objects; only task descriptions and what the episodes produced
 cross process (or machine) boundaries, so the same seeds give the same numbers on either
 executor, and the workers need no disk shared with the client. Results arrive as
@@ -71,8 +72,16 @@ def checked_scheduler(address: str | None) -> str | None:
     return address
 
 
+def check_reachable(scheduler: str) -> None:
+    """Connect to the Dask scheduler at ``scheduler`` and let go: an :class:`InputError` if it
+    does not answer within :data:`CONNECT_TIMEOUT_S`, for commands that must not write
+    anything before they know their cluster is there."""
+    with contextlib.closing(_client(scheduler)):
+        pass
+
+
 def run_all(work: Callable[[Task], Result], tasks: Sequence[Task], workers: int,
-            description: str, scheduler: str | None = None) -> Iterator[tuple[Task, Result]]:
+            description: str, scheduler: str | None = None, unit: str = "episode") -> Iterator[tuple[Task, Result]]:
     """Yield ``(task, work(task))`` as each finishes, with a progress bar on stderr.
 
     With ``scheduler`` (``tcp://host:port``) the tasks run on that Dask distributed
@@ -80,7 +89,7 @@ def run_all(work: Callable[[Task], Result], tasks: Sequence[Task], workers: int,
     order). Close the iterator (``contextlib.closing``) when stopping early: that
     cancels the remaining tasks and ends the workers, as an exception inside does.
     """
-    bar = tqdm(total=len(tasks), desc=description, unit="episode", file=sys.stderr, disable=None)
+    bar = tqdm(total=len(tasks), desc=description, unit=unit, file=sys.stderr, disable=None)
     try:
         if scheduler is not None:
             yield from _on_dask(work, tasks, scheduler, bar)
@@ -141,14 +150,9 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
 
 
 def _on_dask(work, tasks, scheduler: str, bar) -> Iterator:
-    try:
-        from distributed import Client, as_completed as dask_completed
-    except ImportError:
-        raise InputError("--scheduler needs Dask distributed: pip install 'driverloop[dask]'") from None
-    try:
-        client = Client(checked_scheduler(scheduler), timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+    client = _client(scheduler)  # first: it says so in one line if Dask is missing
+    from distributed import as_completed as dask_completed
+
     futures = {}
     try:
         futures = {client.submit(work, task, pure=False): task for task in tasks}
@@ -160,3 +164,15 @@ def _on_dask(work, tasks, scheduler: str, bar) -> Iterator:
         raise
     finally:
         client.close()
+
+
+def _client(scheduler: str):
+    """A Dask client connected to ``scheduler`` (InputError if Dask is missing or it does not answer)."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise InputError("--scheduler needs Dask distributed: pip install 'driverloop[dask]'") from None
+    try:
+        return Client(checked_scheduler(scheduler), timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError) as exc:
+        raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None

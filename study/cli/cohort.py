@@ -1,0 +1,120 @@
+"""``driverloop cohort``: N synthetic participants through a protocol into one recordings root."""
+
+import math
+import shlex
+import sys
+from dataclasses import replace
+
+from drivermodel.profile import SHIPPED_PROFILES
+from study.cli._outputs import output_folder, path_argument
+from study.cli._subcommand import add_subcommand
+from study.cli.session import check_driver_choices
+from study.errors import InputError
+from study.executor import check_reachable, checked_scheduler, checked_workers, default_workers
+from study.lab.cohort import MAX_PARTICIPANT_NUMBER, CohortPlan, participant_ids, run_cohort
+from study.lab.protocol import load_protocol
+from study.lab.session import error_scales
+from study.recording.protocol import MAX_BLOCK_S
+from study.scenario import SHIPPED_SCENARIOS
+
+EXAMPLES = """examples:
+  driverloop cohort --synthetic pedal --participants 24 --out study-root
+  driverloop cohort --synthetic pedal --participants 24 --first-participant 25 --out study-root
+  driverloop cohort --synthetic keyboard --keyboard-mode lever --participants 12 --out lever-root
+  driverloop cohort --protocol my-protocol.toml --synthetic pedal --participants 6 --duration 60 --out /tmp/rehearsal
+  driverloop cohort --synthetic pedal --participants 6 --error-scale paper-smpc=5 --duration 30 --out /tmp/planted
+  driverloop cohort --synthetic pedal --participants 100 --scheduler tcp://127.0.0.1:8786 --out study-root
+  driverloop analyze study-root --out study-results
+"""
+
+
+def add_parser(subparsers) -> None:
+    p = add_subcommand(
+        subparsers, "cohort", help="run N synthetic participants through a protocol into one recordings root",
+        description="Rehearse a study: synthetic participants drive the protocol's blocks headless, in their "
+                    "counterbalanced orders, into one BIDS-style root ready for driverloop analyze. A rerun "
+                    "resumes: participants already recorded whole with the same configuration are kept.",
+        examples=EXAMPLES, run=run)
+    p.add_argument("--protocol", help="protocol TOML (default: the shipped default protocol)")
+    p.add_argument("--synthetic", required=True,
+                   help="the participants: keyboard, pedal or perfect (HUD participants who see only the screen), "
+                        "human or markov:PROFILE")
+    p.add_argument("--participants", type=int, required=True,
+                   help=f"how many, 1 to {MAX_PARTICIPANT_NUMBER} (a multiple of the protocol's counterbalancing "
+                        "groups balances the orders)")
+    p.add_argument("--first-participant", type=int, default=1,
+                   help=f"the first participant's number: they are P01, P02, ... from it, as driverloop session "
+                        f"names them (default 1; the last is at most {MAX_PARTICIPANT_NUMBER})")
+    p.add_argument("--keyboard-mode", default="ramp",
+                   help="a keyboard participant's keys: ramp or lever (default ramp)")
+    p.add_argument("--advice", help="how advice is shown: followable or legacy (default: the protocol's advice key)")
+    p.add_argument("--error-scale", action="append", default=[], metavar="CONDITION=FACTOR",
+                   help="a planted effect: with --synthetic keyboard or pedal, errors FACTOR times larger, in "
+                        "(0, 10], in that condition's blocks (repeatable, one per condition)")
+    p.add_argument("--duration", type=float, help="override every block's duration (s, at most 3600)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=default_workers(),
+                       help="local processes, 1 to 256 (default: one per core)")
+    where.add_argument("--scheduler", help="run on a Dask distributed cluster, tcp://HOST:PORT (its workers need "
+                                           "driverloop installed, not the client's disk)")
+    p.add_argument("--out", type=path_argument, required=True, help="the recordings root (a rerun resumes it)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="rerun the participants in --out, those recorded with another configuration too")
+
+
+def run(args) -> int:
+    check_driver_choices(args)
+    if not 1 <= args.participants <= MAX_PARTICIPANT_NUMBER:
+        raise InputError(f"--participants: expected an integer from 1 to {MAX_PARTICIPANT_NUMBER}, "
+                         f"got {args.participants}")
+    last_first = MAX_PARTICIPANT_NUMBER - args.participants + 1
+    if not 1 <= args.first_participant <= last_first:
+        raise InputError(f"--first-participant: expected an integer from 1 to {last_first} (with --participants "
+                         f"{args.participants} the last is P{MAX_PARTICIPANT_NUMBER} at most), "
+                         f"got {args.first_participant}")
+    if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
+        raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
+    checked_workers(args.workers)
+    checked_scheduler(args.scheduler)
+    protocol = load_protocol(args.protocol)
+    scales = error_scales(args.error_scale, args.synthetic, protocol)
+    if args.scheduler is not None:
+        shipped_only(protocol, args.synthetic)
+        check_reachable(args.scheduler)  # before the root is created
+    if args.advice is not None:
+        protocol = replace(protocol, advice=args.advice)
+    out = output_folder(args.out, "--out")
+    plan = CohortPlan(protocol, args.protocol or "default", args.synthetic, args.keyboard_mode, scales, args.duration)
+    ids = participant_ids(args.participants, args.first_participant)
+    command = shlex.join(["driverloop", *sys.argv[1:]]) if sys.argv[1:2] == ["cohort"] else "driverloop cohort"
+    result = run_cohort(plan, ids, out, command, args.workers, args.scheduler, args.overwrite)
+    who = args.synthetic + (f" ({args.keyboard_mode})" if args.synthetic == "keyboard" else "")
+    print(f"cohort of {len(ids)} {who} participant(s) {ids[0]}..{ids[-1]}, protocol {protocol.name}: "
+          f"{len(result.run)} run now, {len(result.kept)} kept, in {result.wall_s:.0f} s; root {out}")
+    if result.run:  # each participant's blocks in the protocol's order, whatever order they drove them in
+        names = [protocol.practice.name, *(b.name for b in protocol.blocks)]
+        print(f"{'participant':<12}{'group':>6}  " + "".join(f"{n[:13]:>14}" for n in names) + "   (mpg)")
+        for r in result.run:
+            driven = {name: (status, mpg) for name, status, mpg in r.summary}
+            cells = [driven.get(n, ("-", math.nan)) for n in names]
+            print(f"{r.participant:<12}{r.group:>6}  "
+                  + "".join(f"{mpg:>14.2f}" if math.isfinite(mpg) else f"{status:>14}" for status, mpg in cells))
+    if result.others_kept:
+        print(f"note: {len(result.others_kept)} participant(s) in the root were recorded with another configuration "
+              f"and kept ({', '.join(result.others_kept[:5])}{', ...' if len(result.others_kept) > 5 else ''})")
+    print(f"analyze with: driverloop analyze {shlex.quote(str(out))} --out RESULTS")
+    return 0
+
+
+def shipped_only(protocol, synthetic: str) -> None:
+    """With ``--scheduler``, the workers share no disk: every scenario and profile must be a shipped one."""
+    named = [("the protocol's population_profile", protocol.population_profile, SHIPPED_PROFILES)]
+    named += [(f"the protocol's {key}.scenario", block.scenario, SHIPPED_SCENARIOS)
+              for key, block in (("practice", protocol.practice),
+                                 *((f"blocks[{i}]", b) for i, b in enumerate(protocol.blocks)))]
+    if synthetic.startswith("markov:"):
+        named.append(("--synthetic markov:PROFILE", synthetic.partition(":")[2], SHIPPED_PROFILES))
+    for key, name, shipped in named:
+        if name not in shipped:
+            raise InputError(f"--scheduler: {key} {name!r} is a file, which Dask workers sharing no "
+                             f"disk cannot read; use a shipped one ({', '.join(shipped)}) or --workers")

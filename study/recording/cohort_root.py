@@ -1,0 +1,186 @@
+"""A recordings root that a cohort writes into: what it holds, what to run, and putting a participant in place.
+
+The cohort's record, ``code/driverloop-cohort.json`` (the ``code/`` folder is where BIDS
+keeps what made a dataset), holds the command, the configuration and its hash, and each
+participant's configuration hash (docs/recording.md §7). A participant's files arrive
+whole from a worker; the client writes them into a staging folder inside the root, notes
+the participant in the record, and only then renames the folder into place, so a cohort
+killed at any moment leaves each participant either whole or absent, and a rerun skips
+exactly the participants that are whole and recorded with the same configuration
+(docs/design.md §13.2). One cohort writes into a root at a time (a lock on
+``.driverloop-cohort.lock``).
+"""
+
+import fcntl
+import json
+import os
+import shutil
+from pathlib import Path
+
+from sim import software_version
+from sim.files import write_json_atomically
+from study.errors import InputError
+from study.fingerprint import configuration_hash, first_difference, short
+from study.recording.bids import SIDECAR, find_runs
+from study.recording.dataset import record_participant
+from study.recording.files import read_json_object, read_sidecar
+
+RECORD = Path("code") / "driverloop-cohort.json"
+"""The cohort's record, relative to the root."""
+STAGING = ".driverloop-cohort-staging"
+"""Where a participant's files are written before they are renamed into place (a dotfolder: BIDS ignores it)."""
+LOCK = ".driverloop-cohort.lock"
+MAX_RECORD_BYTES = 16 * 1024 * 1024
+"""The largest cohort record read: a thousand participants' configurations take far less."""
+
+
+class CohortRoot:
+    """The root ``root`` of a cohort of protocol ``protocol_name`` with ``configuration``.
+
+    Use it as a context manager: entering takes the root's cohort lock (another cohort
+    writing there is refused) and clears what an earlier, killed cohort left staged.
+    """
+
+    def __init__(self, root: Path, protocol_name: str, configuration: dict, command: str):
+        self.root, self.protocol_name, self.command = Path(root), protocol_name, command
+        self.configuration, self.hash = configuration, configuration_hash(configuration)
+        self._lock_fd, self._new_lock = None, False
+        self.record = {}
+
+    def __enter__(self) -> "CohortRoot":
+        self._new_lock = not (self.root / LOCK).exists()
+        self._lock_fd = os.open(self.root / LOCK, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(self._lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self._lock_fd)
+            raise InputError(f"--out {self.root}: another driverloop cohort is writing into it; wait for it to "
+                             "end, or choose another folder") from None
+        try:
+            shutil.rmtree(self.root / STAGING, ignore_errors=True)
+            self.record = read_json_object(self.root / RECORD, "cohort record", "nothing was run",
+                                           MAX_RECORD_BYTES) or {}
+        except BaseException as exc:
+            self.__exit__(type(exc))
+            raise
+        return self
+
+    def __exit__(self, kind, *_) -> None:
+        shutil.rmtree(self.root / STAGING, ignore_errors=True)
+        if kind is InputError and self._new_lock and not self.record.get("participants"):
+            (self.root / LOCK).unlink(missing_ok=True)  # a refused cohort leaves the root as it found it
+        os.close(self._lock_fd)
+
+    # -- what to run -------------------------------------------------------------------
+    def pending(self, participants: list[str], runs_each: int, overwrite: bool = False) -> list[str]:
+        """The participants to run: all but those whose ``runs_each`` runs are whole and
+        recorded with this configuration.
+
+        Raises
+        ------
+        InputError
+            One line, before anything is run: the root holds runs of another protocol; or,
+            without ``overwrite``, a participant there that no cohort recorded, or one
+            recorded with another configuration (naming the first setting that differs).
+        """
+        recorded = self._recorded_hashes()
+        for run in find_runs(self.root):
+            protocol = read_sidecar(run.sidecar).get("protocol") if run.has(SIDECAR) else None
+            if protocol != self.protocol_name:
+                where = run.sidecar.relative_to(self.root)
+                raise InputError(f"--out {self.root}: holds runs of another protocol ({where}: protocol "
+                                 f"{short(protocol)}, this cohort's is {self.protocol_name}); choose another folder")
+        asked = set(participants)
+        for folder in sorted(self.root.glob("sub-*")):
+            label = folder.name[len("sub-"):]
+            if label not in recorded and not (overwrite and label in asked):
+                raise InputError(f"--out {self.root}: {folder.name} was not recorded by driverloop cohort "
+                                 + ("(pass --overwrite to rerun it as this cohort's)" if label in asked else
+                                    "; choose another folder"))
+        for label, was in sorted(recorded.items()):
+            if was != self.hash and not overwrite:
+                raise InputError(f"--out {self.root}: sub-{label} was {self._difference(was)}; pass --overwrite to "
+                                 "rerun this cohort's participants, or choose another folder")
+        return [p for p in participants if overwrite or recorded.get(p) != self.hash or not self._whole(p, runs_each)]
+
+    def other_configurations(self, participants: list[str]) -> list[str]:
+        """The participants in the root, not among ``participants``, that another configuration
+        recorded (kept by a rerun with ``--overwrite`` of only some)."""
+        return sorted(p for p, was in self._recorded_hashes().items() if was != self.hash and p not in participants)
+
+    def _recorded_hashes(self) -> dict:
+        listed = self.record.get("participants", {})
+        if not isinstance(listed, dict) or not all(isinstance(v, str) for v in listed.values()):
+            raise InputError(f"{self.root / RECORD}: 'participants': expected an object of participant labels "
+                             "and configuration hashes; nothing was run")
+        return listed
+
+    def _difference(self, was: str) -> str:
+        before = self.record.get("configurations", {}).get(was)
+        if not isinstance(before, dict):
+            return "recorded with another configuration"
+        differing = first_difference(before, self.configuration)
+        if differing is None:
+            return "recorded with another configuration"
+        key, old, new = differing
+        return f"recorded with {key}={short(old)}, this cohort has {key}={short(new)}"
+
+    def _whole(self, participant: str, runs_each: int) -> bool:
+        runs = [r for r in find_runs(self.root / f"sub-{participant}") if r.has(SIDECAR)]
+        return len(runs) == runs_each and all(read_sidecar(r.sidecar).get("status") == "complete" for r in runs)
+
+    # -- writing -----------------------------------------------------------------------
+    def begin(self) -> None:
+        """Record the command and the configuration (the participants' hashes are kept)."""
+        self.record = {"GeneratedBy": {"Name": "driverloop cohort", "Version": software_version()},
+                       "command": self.command, "configuration": self.configuration,
+                       "configuration_hash": self.hash,
+                       "participants": dict(self._recorded_hashes()),
+                       "configurations": {**self.record.get("configurations", {}), self.hash: self.configuration}}
+        self._write_record()
+
+    def put(self, participant: str, group: int, files, worker_root: str) -> None:
+        """Put a participant's files (``(path relative to the root, bytes)`` pairs) in place whole.
+
+        The fitted profile's sources, which name the worker's private root, are renamed
+        onto this root. The participant is listed in the record before their folder is
+        renamed into place, and in ``participants.tsv`` after.
+        """
+        staged = self.root / STAGING / participant
+        top = f"sub-{participant}"
+        for relative, data in files:
+            parts = Path(relative).parts
+            if not parts or parts[0] != top or ".." in parts or Path(relative).is_absolute():
+                raise InputError(f"a worker returned {relative!r} for participant {participant}; expected a file "
+                                 f"below {top}/")
+            path = staged / relative
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if path.name.endswith(".json") and "_profile" in path.name:  # written as save_profile writes it
+                write_json_atomically(path, _rooted(data, worker_root, self.root), indent=2, allow_nan=False)
+            else:
+                path.write_bytes(data)
+        self.record["participants"] = dict(sorted({**self.record["participants"], participant: self.hash}.items()))
+        self._write_record()
+        target, old = self.root / top, self.root / STAGING / f"replaced-{top}"
+        if target.exists():
+            target.rename(old)
+        (staged / top).rename(target)
+        shutil.rmtree(old, ignore_errors=True)
+        record_participant(self.root, participant, group, software_version())
+
+    def list_kept(self, participant: str, group: int) -> None:
+        """List a kept participant in ``participants.tsv`` (in case a killed cohort had not)."""
+        record_participant(self.root, participant, group, software_version())
+
+    def _write_record(self) -> None:
+        (self.root / RECORD).parent.mkdir(exist_ok=True)
+        write_json_atomically(self.root / RECORD, self.record, indent=1, allow_nan=False)
+
+
+def _rooted(data: bytes, worker_root: str, root: Path) -> dict:
+    """A fitted profile with the paths of its ``sources`` moved from ``worker_root`` onto ``root``."""
+    profile = json.loads(data)
+    prefix = worker_root.rstrip("/") + "/"
+    profile["sources"] = [str(root.resolve() / s[len(prefix):]) if isinstance(s, str) and s.startswith(prefix) else s
+                          for s in profile.get("sources", [])]
+    return profile
