@@ -1,5 +1,6 @@
 """The errors that the command line reports as bad input (exit 2) or as a signal (128 + N)."""
 
+import contextlib
 import signal
 
 
@@ -38,3 +39,21 @@ def end_on_signals() -> None:
 def shown(value: str) -> str:
     """A flag's value as a message quotes it: on one line, and cut short if long."""
     return repr(value if len(value) <= 40 else value[:40] + "...")
+
+
+@contextlib.contextmanager
+def interrupts_kept_from_children():
+    """Start child processes inside this block with SIGINT blocked, which they keep.
+
+    A Ctrl-C sent to the whole terminal group then reaches only this process, which ends
+    its children itself: no child prints a KeyboardInterrupt traceback. The signal mask
+    is inherited across fork and exec, and Python never unblocks SIGINT. Blocking, unlike
+    ignoring, loses nothing here: a SIGINT that arrives while children are being started
+    is delivered as soon as the block ends (or to another of this process's threads at
+    once). Any thread may use it: the mask is the calling thread's.
+    """
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)

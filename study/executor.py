@@ -1,11 +1,10 @@
 """Running independent tasks in parallel: a local process pool, or a Dask cluster.
 
 Episodes (and a cohort's participants) are independent given their seeds, so a study is
-a map over tasks. Workers
-build their own CasADi objects; only task descriptions and what the episodes produced
-cross process (or machine) boundaries, so the same seeds give the same numbers on either
-executor, and the workers need no disk shared with the client. Results arrive as
-episodes finish.
+a map over tasks. Workers build their own CasADi objects; only task descriptions and what
+the tasks produced cross process (or machine) boundaries, so the same seeds give the same
+numbers on either executor, and the workers need no disk shared with the client. Results
+arrive as tasks finish.
 
 An interruption (Ctrl-C, SIGTERM, or the caller stopping early) cancels the tasks not
 yet started and ends the worker processes before it propagates, so that no worker goes
@@ -15,16 +14,14 @@ on running after the command has ended.
 import contextlib
 import multiprocessing
 import os
-import signal
 import sys
-import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import TypeVar
 
 from tqdm import tqdm
 
-from study.errors import InputError
+from study.errors import InputError, interrupts_kept_from_children
 
 Task = TypeVar("Task")
 Result = TypeVar("Result")
@@ -103,26 +100,11 @@ def run_all(work: Callable[[Task], Result], tasks: Sequence[Task], workers: int,
         bar.close()
 
 
-@contextlib.contextmanager
-def _interrupts_ignored_by_children():
-    """Start processes with SIGINT ignored, which they keep (Python leaves an ignored SIGINT
-    alone), so that a Ctrl-C sent to the whole terminal group reaches only this process,
-    which then ends its workers: no worker prints a KeyboardInterrupt traceback."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _on_pool(work, tasks, workers: int, bar) -> Iterator:
     context = multiprocessing.get_context("spawn")
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
     try:
-        with _interrupts_ignored_by_children():  # the pool starts its workers as tasks are submitted
+        with interrupts_kept_from_children():  # the pool starts its workers as tasks are submitted
             futures = {pool.submit(work, task): task for task in tasks}
         for future in as_completed(futures):
             yield futures[future], future.result()

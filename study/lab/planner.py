@@ -16,7 +16,6 @@ exits quietly when the session is gone.
 import multiprocessing
 import os
 import signal
-import threading
 import traceback
 from dataclasses import dataclass, replace
 
@@ -28,7 +27,7 @@ from drivermodel.profile import ProfileError, load_profile
 from drivermodel.synthetic import PerfectDriver
 from sim.messages import Advice, Observation
 from study.episodes import build_controllers
-from study.errors import InputError
+from study.errors import InputError, interrupts_kept_from_children
 from study.scenario import load_scenario, with_overrides
 
 CONTROLLER_OF = {"passive": "passive", "personalised": "smpc", "paper-smpc": "smpc"}
@@ -226,15 +225,8 @@ class PlannerProcess:
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
         self._process = context.Process(target=_serve, args=(child,), daemon=True)
-        # The child starts with Ctrl-C ignored (an ignored signal stays ignored across exec), so
-        # that a Ctrl-C to the whole process group, even while it imports, reaches only the session.
-        main_thread = threading.current_thread() is threading.main_thread()  # where signals can be set
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
-        try:
+        with interrupts_kept_from_children():  # a Ctrl-C to the whole group, even while it imports, is the session's
             self._process.start()
-        finally:
-            if main_thread:
-                signal.signal(signal.SIGINT, previous)
         child.close()
         self.pending, self._asked_step, self.answered_step = False, None, None
 
