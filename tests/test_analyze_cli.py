@@ -16,6 +16,7 @@ from drivermodel.fitting import MAX_BINS
 from study.analysis.results import CONTRAST_COLUMNS
 from study.analysis.runs import RUN_COLUMNS
 from study.cli import main
+from study.recording.columns import BEH_COLUMNS
 from tests.test_analysis_runs import beh_text, patch_sidecar, step_rows, write_dataset_files, write_run, write_session
 
 MPG = {  # participant -> condition -> mpg, on the same lights (scenario paper-1, seed 1)
@@ -214,13 +215,14 @@ def table_of(root: Path, text: str | bytes) -> Path:
 def ragged_row(root: Path) -> str:
     lines = beh_text(step_rows(5)).splitlines()
     lines[3] = lines[3].rsplit("\t", 2)[0]
-    return f"{table_of(root, chr(10).join(lines) + chr(10))}: line 4 has 24 fields, its header 26 (a ragged row)"
+    n = len(BEH_COLUMNS)
+    return f"{table_of(root, chr(10).join(lines) + chr(10))}: line 4 has {n - 2} fields, its header {n} (a ragged row)"
 
 
 def too_many_fields(root: Path) -> str:
     lines = beh_text(step_rows(5)).splitlines()
     lines[2] += "\textra"
-    return f"{table_of(root, chr(10).join(lines) + chr(10))}: line 3 has 27 fields"
+    return f"{table_of(root, chr(10).join(lines) + chr(10))}: line 3 has {len(BEH_COLUMNS) + 1} fields"
 
 
 def non_numeric(root: Path) -> str:

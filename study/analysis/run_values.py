@@ -24,8 +24,8 @@ from study.recording.protocol import MAX_BLOCKS
 
 STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
 """The step log's columns read; each is a number or ``n/a`` on every row."""
-OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve")
-"""Read when present (older step logs lack ``saturated``)."""
+OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve", "cap_bound")
+"""Read when present (older step logs lack ``saturated`` and ``cap_bound``)."""
 MAX_COUNT = 10**9
 """The largest integer a sidecar field may hold (a count, a group), unless :data:`FIELD_LIMITS` says less."""
 FIELD_LIMITS = {"seed": MAX_SEED, "position": MAX_BLOCKS, "group": 2 * MAX_BLOCKS - 1, "session": MAX_SESSION}

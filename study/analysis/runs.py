@@ -58,7 +58,7 @@ RUN_COLUMNS = (
     "participant", "session", "run", "block", "condition", "group", "position", "practice", "scenario", "seed",
     "status", "recovered", "duration_s", "steps", "distance_m", "mpg", "fuel_ml", "rms_error_mps2",
     "saturated_share", "red_violations", "collisions", "late_solves", "dropped_frames", "frame_ms_p99",
-    "q_max_row_change", "advice", "input",
+    "q_max_row_change", "advice", "input", "cap_bindings",
 )
 """The columns of ``runs.tsv``, one row per run (docs/design.md §12.1):
 
@@ -75,7 +75,9 @@ RUN_COLUMNS = (
 * ``q_max_row_change``: the estimator's largest change of a row of Q-hat over the block,
   max_i 1/2 sum_j |Q_after[i, j] - Q_before[i, j]| (total variation), NaN when the bins
   changed within the block (the practice block's refit) or either Q is absent;
-* ``advice`` (followable or legacy) and ``input`` (the input source's description).
+* ``advice`` (followable or legacy) and ``input`` (the input source's description);
+* ``cap_bindings``: the steps whose advice the safety cap on the car ahead lowered (NaN
+  for runs recorded before it was counted).
 
 Values that a run does not have are NaN (``n/a`` in the TSV).
 """
@@ -91,7 +93,8 @@ SHIPPED_PROTOCOL = "protocols/default.toml"
 PRACTICE_BLOCK = "practice"
 """The practice block's name when a run's protocol does not load (the shipped protocol's)."""
 _INTS = ("session", "run", "steps")
-_NULLABLE_INTS = ("group", "position", "seed", "red_violations", "collisions", "late_solves", "dropped_frames")
+_NULLABLE_INTS = ("group", "position", "seed", "red_violations", "collisions", "late_solves", "dropped_frames",
+                  "cap_bindings")
 
 
 @dataclass(frozen=True)
@@ -261,6 +264,7 @@ def _read_run(path: Path) -> tuple[dict, RunModels, list[str]]:
         "dropped_frames": get("dropped_frames", "count"), "frame_ms_p99": get("frame_ms_p99", "number"),
         "q_max_row_change": q_max_row_change(before, after, bins_before, bins_after),
         "advice": get("advice", "text"), "input": _input(path, sidecar.get("input")),
+        "cap_bindings": get.or_else("cap_bindings", "count", lambda: _total(steps.get("cap_bound"))),
         "protocol": get("protocol", "text"), "protocol_source": get("protocol_source", "text"),
     }  # protocol and protocol_source are not RUN_COLUMNS: read_study uses them, the table leaves them out
     return row, RunModels(before, after, bins_before, bins_after), notes

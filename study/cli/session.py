@@ -121,12 +121,12 @@ def run(args) -> int:
     print(f"participant {args.participant}, session {args.session}, counterbalancing group {result.group}: "
           f"{result.folder}")
     print(f"{'run':>4} {'block':<14} {'condition':<13} {'status':<9} {'mpg':>7} {'distance_m':>11} "
-          f"{'rms_err':>8} {'late':>5} {'dropped':>8} {'p99_ms':>7}")
+          f"{'rms_err':>8} {'late':>5} {'dropped':>8} {'p99_ms':>7} {'capped':>7}")
     for b in result.blocks:
         mpg = f"{b.mpg:.2f}" if math.isfinite(b.mpg) else "-"
         rms = f"{b.rms_error_mps2:.3f}" if math.isfinite(b.rms_error_mps2) else "-"
         print(f"{b.run:>4} {b.name:<14} {b.condition:<13} {b.status:<9} {mpg:>7} {b.distance_m:>11.0f} {rms:>8} "
-              f"{b.late_solves:>5} {b.dropped_frames:>8} {b.frame_ms_p99:>7.1f}")
+              f"{b.late_solves:>5} {b.dropped_frames:>8} {b.frame_ms_p99:>7.1f} {b.cap_bindings:>7}")
     if result.profile_path is not None:
         print(f"fitted profile: {result.profile_path}")
     if result.ended_early is not None:

@@ -137,6 +137,7 @@ class BlockResult:
     red_violations: int
     collisions: int
     bins: np.ndarray
+    cap_bindings: int = 0
     learning: dict = field(default_factory=dict)
 
 
@@ -212,7 +213,7 @@ class BlockDrive:
         self.start_s, self.fuel_ml, self.step_fuel, self.step_applied = self.s, 0.0, 0.0, 0.0
         self.plan_controls, self.plan_index, self.advice, self.step_state = np.zeros(1), 0, None, None
         self.errors, self.gaps, self.display, self.delay_steps = [], [], None, 0
-        self.late = self.dropped = self.violations = 0
+        self.late = self.dropped = self.violations = self.cap_bindings = 0
         self.paused, self.help_on, self.notifications, self.uf, self.pedals = None, False, [], 0.0, None
         frame_ms, next_shot, status = [], 0.0, "complete"
         rec.event(0.0, "block_start", f"{block.name} ({block.condition})")
@@ -249,6 +250,9 @@ class BlockDrive:
             self.frame += 1
         if self.planner is not None:
             self.planner.finish_block()
+        if self.cap_bindings:
+            rec.event(self.t, "cap_bindings", f"the safety cap lowered the plan's advice on {self.cap_bindings} "
+                                              "step(s)")
         rec.event(self.t, "block_end", status)
         distance, errors = self.s - self.start_s, self.errors
         frames = np.array(frame_ms[1:] or [0.0])
@@ -258,7 +262,7 @@ class BlockDrive:
             rms_error_mps2=float(np.sqrt(np.mean(np.square(errors)))) if errors else float("nan"),
             late_solves=self.late, dropped_frames=self.dropped, frame_ms_p50=float(np.percentile(frames, 50)),
             frame_ms_p99=float(np.percentile(frames, 99)), red_violations=self.violations,
-            collisions=count_collisions(np.array(self.gaps)) if self.gaps else 0,
+            collisions=count_collisions(np.array(self.gaps)) if self.gaps else 0, cap_bindings=self.cap_bindings,
             bins=self.learning.bins_seen(), learning=self.learning.sidecar())
 
     def _handle_events(self, events) -> str | None:
@@ -312,8 +316,11 @@ class BlockDrive:
             u = float(self.plan_controls[self.plan_index]) if late else float(self.advice.control_mps2)
             self.learning.advice_given(u)
         cut = 0.0  # how far the safety layer lowered a fresh plan's advice
-        if self.advising and not late and self.advice.filtered and self.advice.plan is not None:
-            cut = max(float(self.plan_controls[self.plan_index]) - u, 0.0)
+        cap_bound = self.advising and not late and self.advice.filtered
+        if cap_bound:
+            self.cap_bindings += 1
+            if self.advice.plan is not None:
+                cut = max(float(self.plan_controls[self.plan_index]) - u, 0.0)
         shown = self.shown.begin_step(u, None if self.advice is None else self.advice.plan, self.v, self.t, cut)
         target, light_info = self._target(self.t)
         self.step_state = {
@@ -323,7 +330,8 @@ class BlockDrive:
             "advised_band_high_mps": shown.band_high_mps, "preview_s": shown.preview_s,
             "driver_model": self.learning.learner.active if self.advising else None, **light_info,
             "gap_m": None if self.lead is None else self.lead["s"] - self.s - self.vp.length_m,
-            "solve_ms": None if late or self.advice is None else self.advice.solve_ms, "late_solve": late}
+            "solve_ms": None if late or self.advice is None else self.advice.solve_ms, "late_solve": late,
+            "cap_bound": cap_bound if self.advising else None}
         if self.advising and not self.planner.pending:
             self._request(self.step + 1, self.t + self.step_s, u)
         if self.lead is not None:

@@ -339,7 +339,7 @@ def _sidecar_result(result: BlockResult, learner: PersonalDriverModel) -> dict:
             "rms_error_mps2": finite(result.rms_error_mps2), "late_solves": result.late_solves,
             "dropped_frames": result.dropped_frames, "frame_ms_p50": result.frame_ms_p50,
             "frame_ms_p99": result.frame_ms_p99, "red_violations": result.red_violations,
-            "collisions": result.collisions, **result.learning, "profile_after": _profile_state(learner)}
+            "collisions": result.collisions, "cap_bindings": result.cap_bindings, **result.learning, "profile_after": _profile_state(learner)}
 
 
 def _write_profile(folder: Path, options: SessionOptions, population, strength: float,

@@ -10,7 +10,7 @@ BEH_COLUMNS = (
     "applied_control_mps2", "error_mps2", "error_bin", "target_speed_mps", "fuel_ml", "advised_speed_mps",
     "next_light", "light_phase", "light_countdown_s", "gap_m", "solve_ms", "late_solve",
     "advised_band_low_mps", "advised_band_high_mps", "preview_s", "cue", "residual_mps2", "saturated",
-    "driver_model",
+    "driver_model", "cap_bound",
 )
 """The step log's columns. ``advised_speed_mps`` is the marker the HUD showed at the step's
 start (the followable preview ``preview_s`` ahead, or the legacy speed after one step,
@@ -19,7 +19,8 @@ step's first frame. ``error_mps2`` is u^f - u against the step's advice u(k);
 ``residual_mps2`` the residual against the driver's identified response (the error for
 legacy advice) and ``error_bin`` its bin in the learner's bins then in use; ``saturated``
 whether it lies outside them; ``driver_model`` the model (``population`` or ``personal``)
-the learner's gate had chosen when the step began (docs/design.md §11.2-§11.5)."""
+the learner's gate had chosen when the step began (docs/design.md §11.2-§11.5); ``cap_bound``
+whether the safety cap lowered the plan's advice u(k) (docs/design.md §8)."""
 BEH_COLUMN_DESCRIPTIONS = {
     "onset_s": {"Description": "time of the step's start since the block's start", "Units": "s"},
     "block": {"Description": "the protocol's block (one run per block)"},
@@ -60,6 +61,8 @@ BEH_COLUMN_DESCRIPTIONS = {
                   "Levels": {"0": "inside", "1": "outside"}},
     "driver_model": {"Description": "the model the learner's gate had chosen when the step began",
                      "Levels": {"population": "the population's model", "personal": "the participant's own"}},
+    "cap_bound": {"Description": "whether the safety cap on the car ahead lowered the plan's advice (n/a without "
+                                 "advice)", "Levels": {"0": "the plan's advice", "1": "lowered by the cap"}},
 }
 """The step log's column descriptions (its BIDS data dictionary, ``task-ecodrive_beh.json``
 at the root, :mod:`study.recording.dataset`)."""
@@ -75,7 +78,8 @@ EVENT_COLUMN_DESCRIPTIONS = {
         "device_lost": "the pedals' controller was disconnected", "device_returned": "it was reconnected",
         "late_solve": "the step's advice came late", "red_violation": "the car crossed a red light",
         "personal_model": "the learner's gate switched model", "quit": "the block was ended early",
-        "aborted": "the run was closed by driverloop recover after a crash"}},
+        "aborted": "the run was closed by driverloop recover after a crash",
+        "cap_bindings": "the block ended with steps whose advice the safety cap lowered (detail: how many)"}},
     "detail": {"Description": "what the event concerns, in words"},
 }
 """The events' column descriptions (``task-ecodrive_events.json`` at the root)."""
