@@ -21,6 +21,9 @@ each step j = 0..M-1 (state x_j before and x_{j+1} after the step's control):
   (docs/design.md §11.5; c5 = 0, the default, leaves it out, so the cost is the paper's).
   It is the same in every scenario. Its terms between committed controls are constants,
   so it penalises the changes of the free controls (the first from the advice last given).
+* ``w_h max(0, d0 + h v_{j+1} - (s_lead(j+1) - s_{j+1} - L))^2``, the time gap h to the
+  predicted car ahead (bumper to bumper, L the car's length) in every scenario at every
+  step (docs/design.md §8.1; h = 0, the default, leaves it out, so the cost is the paper's).
 
 Speeds stay in [v_min, v_max] in every scenario: v >= 0 by the (smoothed) floor of Eq. 1
 and ``v <= v_max`` as constraints. Bounds on u^f in every scenario are box bounds on u,
@@ -70,6 +73,17 @@ class MpcWeights:
         c5, on the squared change of the advice from step to step, (u_j - u_{j-1})^2 with
         u_{-1} the advice last given ((m/s^2)^2; docs/design.md §11.5). Followable advice
         does not jump; 0, the default, keeps the paper's cost.
+    time_gap_s : float
+        h, the time gap to the car ahead that every scenario keeps at every step of the
+        horizon: ``gap_{j+1} >= time_gap_margin_m + h v_{j+1}`` on the bumper-to-bumper
+        gap to the predicted lead, held softly by ``time_gap_weight`` on the squared
+        shortfall (a slack priced heavily, eliminated; docs/design.md §8.1). 0, the
+        default, leaves it out: the paper's problem, whose R keeps the gap only at the
+        first control by the safety layer.
+    time_gap_margin_m : float
+        d0, the gap kept at standstill (m).
+    time_gap_weight : float
+        On the squared shortfall of the gap (per m^2).
     """
 
     fuel_per_m: float = 10.0
@@ -82,10 +96,14 @@ class MpcWeights:
     stop_line_weight: float = 100.0
     stop_line_margin_m: float = 1.0
     advice_change: float = 0.0
+    time_gap_s: float = 0.0
+    time_gap_margin_m: float = 4.0
+    time_gap_weight: float = 50.0
 
     def __post_init__(self):
         require_non_negative(self, "fuel_per_m", "gap", "speed", "control", "stop_line_weight", "stop_line_margin_m",
-                             "standstill_gap_m", "time_headway_s", "advice_change")
+                             "standstill_gap_m", "time_headway_s", "advice_change", "time_gap_s",
+                             "time_gap_margin_m", "time_gap_weight")
         require_positive(self, "gap_scale_m")
 
 
@@ -223,6 +241,9 @@ class MpcProblem:
                      + closed[j] * w.stop_line_weight * overrun ** 2)
             if w.advice_change > 0:  # left out of the graph at 0, so the paper's problem is unchanged
                 cost += w.advice_change * (u[j] - (previous if j == 0 else u[j - 1])) ** 2
+            if w.time_gap_s > 0:  # the car ahead inside the plan; left out at 0, as the paper's problem has it
+                shortfall = w.time_gap_margin_m + w.time_gap_s * v_next - (gap - self.vehicle.length_m)
+                cost += has_leader * w.time_gap_weight * smooth_positive(shortfall, 0.1) ** 2
             speeds.append(v_next)
             s, v = s_next, v_next
         return cost, ca.vertcat(*speeds)

@@ -8,10 +8,12 @@ protocol (a Williams square of its three blocks: six orders), each running
 :data:`PLANTED_SCALE` times larger in the ``paper-smpc`` blocks, two sessions at a time, into
 one recordings root. The planted condition is ``paper-smpc`` because, for these
 participants and blocks, it drives as passive does without the plant (paper-smpc - passive
--0.1 mpg, t interval [-2.8, +2.6]), whereas personalised is already far below passive
-(-11.5 mpg, [-19.2, -3.8]): only the plant can make paper-smpc - passive negative. With
-it, paper-smpc - passive is -12.8 mpg, t interval [-18.5, -7.1], all six negative (and so
-for P07..P12 and P13..P18: -14.0 and -14.3 mpg, every interval below 0).
+-0.12 mpg, t interval [-2.84, +2.61]), whereas personalised is already far below passive
+(-8.50 mpg, [-20.77, +3.77]): only the plant can make paper-smpc - passive negative. With
+it, paper-smpc - passive is -12.69 mpg, t interval [-18.48, -6.91] (``python
+bench/lab_study.py --participants 6 --duration 30 [--error-scale paper-smpc=5]``, with the
+default protocol's 2 s time gap in the plan; before it, -12.8 [-18.5, -7.1], and -14.0 and
+-14.3 mpg for P07..P12 and P13..P18, every interval below 0).
 Then P05's personalised run is deleted (a block missing) and P02's personalised run is
 turned back into the crashed run it would have been and recovered, and the study is
 analyzed. The whole module takes about a minute on an idle 2-core machine.
