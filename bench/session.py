@@ -12,8 +12,9 @@ Run:
 240 s personalised, the same lights) with a synthetic Markov driver whose chain differs
 from the paper's prior, and prints each block's mpg and the max-row total variation of
 the online estimate Q-hat against the driver's true chain (with the legacy advice: the
-paper's bins, on which that chain is defined). ``frames`` runs that protocol in real time
-with a synthetic keyboard participant at the HUD and the followable advice, its block
+paper's bins, on which that chain is defined). ``frames`` runs that protocol in real time,
+with the default protocol's planner settings it lacks added (the advice-change and
+time-gap terms), a synthetic keyboard participant at the HUD and the followable advice, its block
 durations scaled to ``--duration`` seconds in all (600: as written), and prints the
 frame-interval percentiles, dropped frames and late solves (the target: p99 <= 20 ms,
 no late solve). ``population`` is bench/population.py (docs/design.md §11.6).
@@ -118,11 +119,13 @@ def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float 
 
 def frames(duration_s: float) -> None:
     with tempfile.TemporaryDirectory() as out:
-        protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", total_s=duration_s)
+        lab = load_protocol("default").planner_settings  # the lab's planner: its advice-change and time-gap terms
+        added = tuple(x for x in lab if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
+        protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s)
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     "followable", "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, followable advice, 60 fps target"
-              " (target p99 <= 20 ms, 0 late solves)")
+              f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):
