@@ -12,6 +12,8 @@ from pathlib import Path
 import psutil
 import pytest
 
+from tests.terminal import as_from_a_terminal
+
 PROTOCOL = ('counterbalance = "fixed"\nlead_vehicle_gap_m = 0.0\n'
             '[practice]\nname = "practice"\ncondition = "passive"\nduration_s = 60.0\n'
             '[[blocks]]\nname = "b"\ncondition = "passive"\nduration_s = 60.0\n')
@@ -26,7 +28,7 @@ def start_session(tmp_path: Path) -> tuple[subprocess.Popen, Path, list[psutil.P
            "--synthetic", "human", "--realtime", "--protocol", str(protocol), "--out", str(tmp_path)]
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"}
     process = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+                               start_new_session=True, preexec_fn=as_from_a_terminal)
     prefix = tmp_path / "sub-P08" / "ses-1" / "beh" / "sub-P08_ses-1_task-ecodrive_run-1"
     sidecar, beh = Path(f"{prefix}_beh.json"), Path(f"{prefix}_beh.tsv")
     deadline = time.monotonic() + 90

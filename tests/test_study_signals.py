@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.terminal import as_from_a_terminal
+
 psutil = pytest.importorskip("psutil")  # installed with Dask
 
 
@@ -38,7 +40,8 @@ def test_a_signal_on_a_study_ends_its_pool_workers_and_exits_128_plus_its_number
         grid.write_text('controllers = ["smpc"]\nseeds = {start = 0, count = 6}\nduration_s = 100.0\n')
         argv = ["sweep", str(grid)]
     process = subprocess.Popen([str(exe), *argv, "--workers", "2", "--out", str(tmp_path / "out")],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               preexec_fn=as_from_a_terminal)
     parent = psutil.Process(process.pid)
     children = []
     try:
