@@ -183,6 +183,13 @@ class Planning:
         return self.controller.advise(observation)
 
 
+def _failure_line(exc: Exception) -> str:
+    """A failure inside the planner as one line (its traceback too with ``DRIVERLOOP_DEBUG``)."""
+    if os.environ.get("DRIVERLOOP_DEBUG"):
+        traceback.print_exc()
+    return traceback.format_exception_only(type(exc), exc)[-1].strip()
+
+
 def _serve(connection) -> None:
     """The planner process: ``("configure", spec, (first, model, warm))`` and
     ``("plan", observation, model)`` messages, answered as :class:`Planning` does.
@@ -205,9 +212,7 @@ def _serve(connection) -> None:
                 else:
                     answer = planning.plan(payload, extra)
             except Exception as exc:
-                if os.environ.get("DRIVERLOOP_DEBUG"):
-                    traceback.print_exc()
-                answer = ("error", traceback.format_exception_only(type(exc), exc)[-1].strip())
+                answer = ("error", _failure_line(exc))
             connection.send(answer)
     except (EOFError, ConnectionResetError, BrokenPipeError):
         return  # the session is gone
@@ -331,8 +336,6 @@ class InlinePlanner:
         self._answer = None
         self.pending, self._asked_step, self.answered_step = False, None, None
 
-    pid = None
-
     def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0, model=None,
                   warm: bool = True) -> None:
         """As :meth:`PlannerProcess.configure` (``timeout_s`` is not needed: it returns when built)."""
@@ -364,7 +367,4 @@ class InlinePlanner:
         try:
             return function(*args)
         except Exception as exc:  # as the planner process reports it
-            if os.environ.get("DRIVERLOOP_DEBUG"):
-                traceback.print_exc()
-            raise PlannerError("the planner failed: "
-                               + traceback.format_exception_only(type(exc), exc)[-1].strip()) from None
+            raise PlannerError(f"the planner failed: {_failure_line(exc)}") from None

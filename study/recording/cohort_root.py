@@ -84,12 +84,15 @@ class CohortRoot:
             recorded with another configuration (naming the first setting that differs).
         """
         recorded = self._recorded_hashes()
+        statuses = {}  # each participant's folder name -> its runs' statuses
         for run in find_runs(self.root):
-            protocol = read_sidecar(run.sidecar).get("protocol") if run.has(SIDECAR) else None
-            if protocol != self.protocol_name:
+            sidecar = read_sidecar(run.sidecar) if run.has(SIDECAR) else {}
+            if sidecar.get("protocol") != self.protocol_name:
                 where = run.sidecar.relative_to(self.root)
                 raise InputError(f"--out {self.root}: holds runs of another protocol ({where}: protocol "
-                                 f"{short(protocol)}, this cohort's is {self.protocol_name}); choose another folder")
+                                 f"{short(sidecar.get('protocol'))}, this cohort's is {self.protocol_name}); "
+                                 "choose another folder")
+            statuses.setdefault(run.prefix.relative_to(self.root).parts[0], []).append(sidecar.get("status"))
         asked = set(participants)
         for folder in sorted(self.root.glob("sub-*")):
             label = folder.name[len("sub-"):]
@@ -101,7 +104,8 @@ class CohortRoot:
             if was != self.hash and not overwrite:
                 raise InputError(f"--out {self.root}: sub-{label} was {self._difference(was)}; pass --overwrite to "
                                  "rerun this cohort's participants, or choose another folder")
-        return [p for p in participants if overwrite or recorded.get(p) != self.hash or not self._whole(p, runs_each)]
+        whole = lambda p: statuses.get(f"sub-{p}", []) == ["complete"] * runs_each
+        return [p for p in participants if overwrite or recorded.get(p) != self.hash or not whole(p)]
 
     def other_configurations(self, participants: list[str]) -> list[str]:
         """The participants in the root, not among ``participants``, that another configuration
@@ -124,10 +128,6 @@ class CohortRoot:
             return "recorded with another configuration"
         key, old, new = differing
         return f"recorded with {key}={short(old)}, this cohort has {key}={short(new)}"
-
-    def _whole(self, participant: str, runs_each: int) -> bool:
-        runs = [r for r in find_runs(self.root / f"sub-{participant}") if r.has(SIDECAR)]
-        return len(runs) == runs_each and all(read_sidecar(r.sidecar).get("status") == "complete" for r in runs)
 
     # -- writing -----------------------------------------------------------------------
     def begin(self) -> None:
