@@ -14,7 +14,6 @@ from study.executor import check_reachable, checked_scheduler, checked_workers, 
 from study.lab.cohort import MAX_PARTICIPANT_NUMBER, CohortPlan, participant_ids, run_cohort
 from study.lab.protocol import load_protocol
 from study.lab.session import error_scales
-from study.recording.protocol import MAX_BLOCK_S
 from study.scenario import SHIPPED_SCENARIOS
 
 EXAMPLES = """examples:
@@ -72,8 +71,6 @@ def run(args) -> int:
         raise InputError(f"--first-participant: expected an integer from 1 to {last_first} (with --participants "
                          f"{args.participants} the last is P{MAX_PARTICIPANT_NUMBER} at most), "
                          f"got {args.first_participant}")
-    if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
-        raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
     checked_workers(args.workers)
     checked_scheduler(args.scheduler)
     protocol = load_protocol(args.protocol)

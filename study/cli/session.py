@@ -82,8 +82,6 @@ def run(args) -> int:
     if args.headless and not args.synthetic:
         raise InputError(f"--headless: needs --synthetic {SYNTHETIC_FORM} (nobody is at the pedals)")
     check_driver_choices(args)
-    if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
-        raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
     if not 0 <= args.speed_noise <= MAX_SPEED_NOISE_MPS:
         raise InputError(f"--speed-noise: expected a number in [0, {MAX_SPEED_NOISE_MPS:g}] (m/s), "
                          f"got {args.speed_noise}")
@@ -136,7 +134,8 @@ def run(args) -> int:
 
 
 def check_driver_choices(args) -> None:
-    """``--synthetic``, ``--keyboard-mode`` and ``--advice`` as given, or InputError naming the one at fault."""
+    """``--synthetic``, ``--keyboard-mode``, ``--advice`` and ``--duration`` as given, or InputError
+    naming the one at fault."""
     if args.synthetic is not None and not (args.synthetic in (*PARTICIPANT_KINDS, "human")
                                            or args.synthetic.startswith("markov:")):
         raise InputError(f"--synthetic {shown(args.synthetic)}: expected {SYNTHETIC_FORM}")
@@ -149,6 +148,8 @@ def check_driver_choices(args) -> None:
             load_profile(args.synthetic.partition(":")[2])
         except ProfileError as exc:
             raise InputError(f"--synthetic {args.synthetic}: {exc}") from None
+    if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
+        raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
 
 
 def window_size(text: str) -> tuple[int, int]:
