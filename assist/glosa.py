@@ -120,14 +120,16 @@ class GlosaController:
         control = min(max(control, vp.u_min_mps2), vp.u_max_mps2)
         return Advice(control_mps2=control, target_speed_mps=target)
 
-    def following_cap_mps2(self, obs: Observation) -> float:
+    def following_cap_mps2(self, obs: Observation, safe_only: bool = False) -> float:
         """The largest control that keeps a safe gap to the vehicle ahead (car following only).
 
         Used as a safety layer over other controllers' advice: a 1.5 s time gap capped by a
-        Gipps-style safe speed leaves room for a driver who reacts late.
+        Gipps-style safe speed leaves room for a driver who reacts late. ``safe_only``
+        leaves the time gap's car following out: the backstop behind a plan that keeps a
+        time gap itself (docs/design.md §8.1).
         """
         v = obs.speed_mps
-        accel = self._following_accel(obs)
+        accel = self._safe_accel(obs) if safe_only else self._following_accel(obs)
         if v < STANDING_MPS and accel <= 0.0:
             return -self.config.hold_brake_mps2
         return min(max(accel + resistance_mps2(v, self.vehicle), self.vehicle.u_min_mps2), self.vehicle.u_max_mps2)
@@ -139,6 +141,13 @@ class GlosaController:
         gap = lead.position_m - obs.position_m - self.vehicle.length_m
         desired = c.standstill_gap_m + c.time_headway_s * v
         comfort = c.gap_gain_per_s2 * (gap - desired) + c.closing_gain_per_s * (lead.speed_mps - v)
+        return min(comfort, self._safe_accel(obs))
+
+    def _safe_accel(self, obs: Observation) -> float:
+        """The Gipps-style safe speed's acceleration: the car can still stop behind a lead that brakes
+        at ``lead_decel_mps2``, after reacting ``reaction_s`` late."""
+        c, dt, v = self.config, obs.step_s, obs.speed_mps
+        lead = obs.predecessor
+        gap = lead.position_m - obs.position_m - self.vehicle.length_m
         room = gap + dt * (lead.speed_mps - v) - c.standstill_gap_m + lead.speed_mps ** 2 / (2.0 * c.lead_decel_mps2)
-        safe = (stopping_speed_mps(room, c.decel_mps2, dt, c.reaction_s) - v) / dt
-        return min(comfort, safe)
+        return (stopping_speed_mps(room, c.decel_mps2, dt, c.reaction_s) - v) / dt

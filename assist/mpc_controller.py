@@ -22,6 +22,13 @@ identified response (``sim.messages.DriverResponse``: delay, lag, gain). The con
 then plans through it: the advice given that the driver has yet to act on is committed,
 the problem rolls the lag and gain out, and the measured residual is read in the error
 bins as it comes. Without one it plans as before, for ``MpcConfig.reaction_steps``.
+
+**The drawn speed as the decision** (``MpcConfig.marker_tracking_s`` > 0, docs/design.md
+§11.7). The controller plans the markers a HUD draws, for a participant who tracks them
+(:mod:`assist.mpc_problem`); a driver without an identified response is the nominal
+tracker (no delay, no lag, gain 1). Its advice is the tracker's command for the marker now
+drawn (what the participant is expected to apply, an acceleration as every advice is),
+and the plan's ``advised_speeds_mps`` are the markers, one per control step.
 """
 
 from collections import deque
@@ -42,7 +49,7 @@ from drivermodel.estimation import TransitionEstimator
 from sim.messages import Advice, DriverResponse, Observation, Plan
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require
-from sim.vehicle import step as vehicle_step
+from sim.vehicle import resistance_mps2, step as vehicle_step
 
 MPC_CONTROLLERS = ("ideal", "passive", "smpc", "ce", "frozen", "oracle")
 MAX_CAPACITY = 256
@@ -92,6 +99,10 @@ class MpcConfig:
         known input delay). 0, as in the paper, plans for a driver who acts at once.
         An observation's ``response`` (its ``delay_steps``, clipped to horizon_steps - 1)
         takes its place.
+    marker_tracking_s : float
+        > 0: plan the drawn speeds for a participant who closes the gap to them in this
+        many seconds (the HUD's preview; the marker formulation of
+        :mod:`assist.mpc_problem`). 0, the default, plans the acceleration (the paper).
     """
 
     horizon_steps: int = 10
@@ -106,6 +117,7 @@ class MpcConfig:
     restart_below_mps: float = 1.0
     safety_filter: bool = False
     reaction_steps: int = 0
+    marker_tracking_s: float = 0.0
 
     def __post_init__(self):
         require(1 <= self.horizon_steps <= MAX_HORIZON_STEPS, "horizon_steps", f"an integer in 1..{MAX_HORIZON_STEPS}",
@@ -122,6 +134,8 @@ class MpcConfig:
         require(self.restart_below_mps >= 0, "restart_below_mps", "a number >= 0", self.restart_below_mps)
         require(0 <= self.reaction_steps < self.horizon_steps, "reaction_steps",
                 "an integer >= 0 and below horizon_steps", self.reaction_steps)
+        require(self.marker_tracking_s == 0 or 0.5 <= self.marker_tracking_s <= 10, "marker_tracking_s",
+                "0 (the acceleration is planned) or a time in [0.5, 10] s", self.marker_tracking_s)
 
 
 class ProblemLibrary:
@@ -135,15 +149,19 @@ class ProblemLibrary:
 
     @classmethod
     def get(cls, vehicle: VehicleParams, fuel: FuelParams, config: MpcConfig, step_s: float, capacity: int,
-            solver: str, with_response: bool = False) -> tuple[MpcProblem, object]:
+            solver: str, with_response: bool = False, delay_steps: int = 0) -> tuple[MpcProblem, object]:
         """The problem for ``capacity`` scenarios and its solver: ``sqp``, ``ipopt``,
         ``sqp-rescue`` (sqp through a twice smoother problem first) or ``ipopt-backup``
         (IPOPT with warm-start settings); the last two continue from a failed solve.
-        ``with_response``: the problem that rolls a driver's lag and gain out."""
-        key = (vehicle, fuel, config.weights, config.smoothing, config.horizon_steps, step_s, capacity, with_response)
+        ``with_response``: the problem that rolls a driver's lag and gain out. The marker
+        formulation (``config.marker_tracking_s``) is built per ``delay_steps``."""
+        tracking = config.marker_tracking_s
+        delay = delay_steps if tracking else 0
+        key = (vehicle, fuel, config.weights, config.smoothing, config.horizon_steps, step_s, capacity, with_response,
+               tracking, delay)
         if key not in cls._problems:
             cls._problems[key] = MpcProblem(vehicle, fuel, config.weights, config.smoothing,
-                                            config.horizon_steps, step_s, capacity, with_response)
+                                            config.horizon_steps, step_s, capacity, with_response, tracking, delay)
         options = {"sqp": {"continuation": config.continuation_mps2},
                    "sqp-rescue": {"continuation": (2.0 * config.smoothing.zeta_width_mps2,)},
                    "ipopt-backup": {"warm_start": True}}
@@ -169,8 +187,9 @@ def solve_with_rescue(vehicle: VehicleParams, fuel: FuelParams, config: MpcConfi
     """
     capacity = next(c for c in config.capacities if c >= data.errors_mps2.shape[0])
     # a driver with a lag or a gain needs the problem that rolls them out; others get exactly the paper's
-    through_response = data.driver_response or data.lag_factor != 0.0 or data.gain != 1.0
-    response = {"with_response": True} if through_response else {}
+    through_response = data.driver_response or data.lag_factor != 0.0 or data.gain != 1.0 or \
+        config.marker_tracking_s > 0
+    response = {"with_response": True, "delay_steps": data.committed_mps2.size} if through_response else {}
     events, solve_ms = [], 0.0
     chain = [config.solver] + (["sqp-rescue", "ipopt-backup"] if config.solver == "sqp" else [])
     failed: SolveResult | None = None
@@ -178,10 +197,13 @@ def solve_with_rescue(vehicle: VehicleParams, fuel: FuelParams, config: MpcConfi
         problem, solver = ProblemLibrary.get(vehicle, fuel, config, step_s, capacity, solver_name, **response)
         params = problem.pack(data)
         lower, upper = problem.control_bounds(data.errors_mps2, data.committed_mps2, data.lag_factor, data.gain,
-                                              saturating=through_response)
+                                              saturating=through_response,
+                                              first_marker_cap_mps=data.first_marker_cap_mps)
         limits = problem.speed_limits(data.committed_mps2.size)
         best: SolveResult | None = None
         for x0 in starts if failed is None else [failed.controls_mps2]:
+            if config.marker_tracking_s > 0:  # a start within the markers' bounds (the cap may have moved them)
+                x0 = np.clip(x0, lower, upper)
             result = solver.solve(params, lower, upper, x0, limits)
             solve_ms += result.solve_ms
             if result.success and (best is None or result.objective < best.objective):
@@ -233,6 +255,8 @@ class MpcController:
         self._previous: np.ndarray | None = None
         self._shifts = 0  # steps the previous plan has been shifted by fallbacks
         self._given: deque[float] = deque(maxlen=config.horizon_steps)  # the latest advice, oldest first
+        self._markers: deque[float] = deque(maxlen=config.horizon_steps)  # the markers drawn (marker formulation)
+        self._previous_delay = 0  # committed controls at the head of the previous plan
         self.recorder = None  # optional callable(problem_data, scenarios) for benchmarks
 
     def forget_plan(self) -> None:
@@ -255,32 +279,64 @@ class MpcController:
                 self.error_model.update_chain(self.estimator.chain())
         scenarios = self._fit_capacity(self.error_model.scenarios(obs.step, root, M))
         committed = self._committed(self._delay_steps(response))
-        given_response = response is not None
+        given_response = response is not None or self.tracking
         if response is None:
             response = DriverResponse.identity()
+        previous = self._given[-1] if self._given else 0.0
+        cap = self._following_cap(obs)
+        marker_cap = np.inf
+        if self.tracking:  # the marker last drawn, for the high-pass of the markers; the cap inside the plan
+            previous = self._markers[-1] if self._markers else obs.speed_mps
+            marker_cap = self.marker_for(cap, obs.speed_mps) if np.isfinite(cap) else np.inf
         data = ProblemData(obs.position_m, obs.speed_mps, target, lead_s, lead_v, line, closed,
                            scenarios.errors_mps2, scenarios.weights, self.discount, committed,
                            lag_factor=response.lag_factor, gain=response.gain, lagged_mps2=response.lagged_mps2,
-                           previous_advice_mps2=self._given[-1] if self._given else 0.0,
-                           driver_response=given_response)
+                           previous_advice_mps2=previous, driver_response=given_response,
+                           first_marker_cap_mps=marker_cap)
         if self.recorder is not None:
             self.recorder(data, scenarios)
-        result, solve_ms, events = self._solve(data, scenarios.size, obs.speed_mps)
+        result, solve_ms, events = self._solve(data, obs.speed_mps)
         if result is None:
             return self._given_advice(self._fall_back(obs, target, solve_ms, scenarios.size, events,
-                                                      self._delay_steps(obs.response)))
-        self._previous, self._shifts = result.controls_mps2, 0
+                                                      self._delay_steps(obs.response)), obs.speed_mps)
+        self._previous, self._previous_delay, self._shifts = result.controls_mps2, committed.size, 0
         control, filtered = float(result.controls_mps2[committed.size]), False
-        if self.config.safety_filter and obs.predecessor is not None:
-            cap = self.fallback.following_cap_mps2(obs)
-            if obs.response is not None:  # the cap is on the applied control, which is g times the advice acted on
-                cap /= obs.response.gain
+        if self.tracking:  # the cap bound the plan's first marker
+            filtered = control >= marker_cap - 1e-6
+            control = min(self.command_for(control, obs.speed_mps), cap)
+        elif np.isfinite(cap):
             control, filtered = min(control, cap), cap < control
         advice = Advice(control_mps2=control, target_speed_mps=target, filtered=filtered,
-                        plan=self._expected_plan(obs, result, scenarios), solve_ms=solve_ms,
+                        plan=self._expected_plan(obs, result, scenarios, control), solve_ms=solve_ms,
                         scenarios=scenarios.size, covered_probability=scenarios.covered_probability,
                         events=tuple(events))
-        return self._given_advice(advice)
+        return self._given_advice(advice, obs.speed_mps)
+
+    def _following_cap(self, obs: Observation) -> float:
+        """The safety layer's cap on the advice (docs/design.md §8), inf without one; under a
+        response the cap is on the applied control, which is g times the advice acted on. A plan
+        of markers that keeps a time gap is capped by the safe speed alone (§8.1)."""
+        if not (self.config.safety_filter and obs.predecessor is not None):
+            return np.inf
+        # planning markers, the plan keeps the time gap itself, and the cap is the safe speed alone
+        cap = self.fallback.following_cap_mps2(obs, safe_only=self.tracking and self.config.weights.time_gap_s > 0)
+        return cap / obs.response.gain if obs.response is not None else cap
+
+    @property
+    def tracking(self) -> bool:
+        """Whether this controller plans the drawn markers (the marker formulation)."""
+        return self.config.marker_tracking_s > 0
+
+    def command_for(self, marker_mps: float, speed_mps: float) -> float:
+        """The nominal tracker's command for a marker seen at a speed: resistance plus closing the gap
+        in ``marker_tracking_s`` (the marker formulation's u_j, docs/design.md §11.7)."""
+        return float(resistance_mps2(speed_mps, self.vehicle) + (marker_mps - speed_mps) / self.config.marker_tracking_s)
+
+    def marker_for(self, command_mps2: float, speed_mps: float) -> float:
+        """The marker whose nominal command at ``speed_mps`` is ``command_mps2`` (the inverse of
+        :meth:`command_for`), >= 0."""
+        gap = self.config.marker_tracking_s * (command_mps2 - resistance_mps2(speed_mps, self.vehicle))
+        return max(speed_mps + gap, 0.0)
 
     def use_driver_model(self, bins: ErrorBins, chain: MarkovChain | None = None) -> None:
         """Plan with these error bins and this chain from the next step (docs/design.md §11.2).
@@ -328,9 +384,12 @@ class MpcController:
         applied = self._given[-1] + last_error_mps2
         return applied - self._given[-1 - d]
 
-    def _given_advice(self, advice: Advice) -> Advice:
-        """Remember the advice shown, which the plans of the next steps must keep to."""
+    def _given_advice(self, advice: Advice, speed_mps: float) -> Advice:
+        """Remember the advice shown, which the plans of the next steps must keep to (and, planning
+        markers, the marker drawn for it at ``speed_mps``)."""
         self._given.append(advice.control_mps2)
+        if self.tracking:
+            self._markers.append(self.marker_for(advice.control_mps2, speed_mps))
         return advice
 
     def _target_and_stop_line(self, obs: Observation):
@@ -360,12 +419,30 @@ class MpcController:
         covered = None if scenarios.covered_probability is None else scenarios.covered_probability * w.sum()
         return Scenarios(scenarios.errors_mps2[keep], w / w.sum(), covered)
 
-    def _solve(self, data: ProblemData, count: int, speed_mps: float):
+    def _solve(self, data: ProblemData, speed_mps: float):
         """Solve from the shifted previous plan (and, when standing, from u = +1 too)."""
+        if self.tracking:
+            return solve_with_rescue(self.vehicle, self.fuel, self.config, self.step_s, data,
+                                     self._marker_starts(data.committed_mps2, speed_mps))
         start = np.zeros(self.config.horizon_steps) if self._previous is None else \
             np.append(self._previous[1:], self._previous[-1])
         starts = [start] + ([np.ones_like(start)] if speed_mps < self.config.restart_below_mps else [])
         return solve_with_rescue(self.vehicle, self.fuel, self.config, self.step_s, data, starts)
+
+    def _marker_starts(self, committed: np.ndarray, speed_mps: float) -> list[np.ndarray]:
+        """Starts of the marker formulation: the committed commands, then the previous plan's markers
+        shifted (or the speed held), and, when standing, markers that ask for +1 m/s^2 too."""
+        free = self.config.horizon_steps - committed.size
+        if self._previous is None:
+            markers = np.full(free, speed_mps)
+        else:
+            before = self._previous[self._previous_delay:]
+            shifted = np.append(before[1:], before[-1])
+            markers = np.concatenate((shifted, np.full(max(free - shifted.size, 0), shifted[-1])))[:free]
+        starts = [np.concatenate((committed, markers))]
+        if speed_mps < self.config.restart_below_mps:
+            starts.append(np.concatenate((committed, np.full(free, speed_mps + self.config.marker_tracking_s))))
+        return starts
 
     def _fall_back(self, obs: Observation, target: float, solve_ms: float, count: int, events: list,
                    delay_steps: int) -> Advice:
@@ -374,6 +451,8 @@ class MpcController:
         Of the shifted plan, the control the driver will act on is the one ``delay_steps`` on.
         """
         safe = self.fallback.advise(obs).control_mps2
+        if self.tracking:  # the markers of a plan are not controls: the safe rules alone
+            self._previous = None
         if self._previous is not None and self._shifts < self.config.horizon_steps - 1:
             self._previous = np.append(self._previous[1:], self._previous[-1])
             self._shifts += 1
@@ -387,7 +466,8 @@ class MpcController:
         return Advice(control_mps2=control, target_speed_mps=target, solve_ms=solve_ms, scenarios=count,
                       fallback=True, events=tuple(events))
 
-    def _expected_plan(self, obs: Observation, result: SolveResult, scenarios: Scenarios) -> Plan:
+    def _expected_plan(self, obs: Observation, result: SolveResult, scenarios: Scenarios, advice_mps2: float
+                       ) -> Plan:
         """The trajectory this controller expects: its scenarios' planned speeds, probability-weighted.
 
         This is what the vehicle behind receives over V2V, so an oracle or an SMPC shares what it
@@ -400,17 +480,23 @@ class MpcController:
         speeds = np.concatenate(([obs.speed_mps], scenarios.weights @ planned))
         positions = obs.position_m + dt * np.concatenate(([0.0], np.cumsum(speeds[:-1])))
         low, high = speed_band(planned, scenarios.weights, speeds[1:])
-        advised = None
-        if obs.response is not None:  # the speeds the advice asks for, which the car lags (docs/design.md §11.5)
+        advised, controls = None, result.controls_mps2.copy()
+        if self.tracking:  # the markers, one per step from now on, the first as the (capped) advice has it
+            d = self._delay_steps(obs.response)
+            markers = np.concatenate(([self.marker_for(advice_mps2, obs.speed_mps)], result.controls_mps2[d + 1:]))
+            advised = np.concatenate((markers, np.full(M + 1 - markers.size, markers[-1])))
+            # the plan's controls are the nominal tracker's commands on the expected speeds
+            controls[d:] = [self.command_for(m, v) for m, v in zip(markers, speeds)]
+        elif obs.response is not None:  # the speeds the advice asks for, which the car lags (docs/design.md §11.5)
             acted = result.controls_mps2[self._delay_steps(obs.response):]
-            controls = np.concatenate((acted, np.full(M - acted.size, acted[-1])))
+            acting = np.concatenate((acted, np.full(M - acted.size, acted[-1])))
             advised, v = [obs.speed_mps], obs.speed_mps
-            for u in controls:
+            for u in acting:
                 v = vehicle_step(0.0, v, float(np.clip(u, self.vehicle.u_min_mps2, self.vehicle.u_max_mps2)), dt,
                                  self.vehicle)[1]
                 advised.append(v)
             advised = np.array(advised)
-        return Plan(obs.time_s + dt * np.arange(M + 1), positions, speeds, result.controls_mps2.copy(),
+        return Plan(obs.time_s + dt * np.arange(M + 1), positions, speeds, controls,
                     np.concatenate(([obs.speed_mps], low)), np.concatenate(([obs.speed_mps], high)), advised)
 
 

@@ -33,6 +33,21 @@ reused for every solve.
 
 The controls u_j are those the driver acts on at step j. For a driver d steps late the
 first d of them are advice already given, fixed by equal bounds (``committed_mps2``).
+
+**The drawn speed as the decision** (``tracking_s`` > 0; docs/design.md §11.7). A HUD
+participant does not apply an acceleration: they track the drawn marker. The problem's
+decisions after the d committed controls are then the markers m_j, the speeds the HUD
+draws, and the participant's command is that of a proportional tracker of what they saw
+d steps before, in each scenario from its own speed:
+``u_j = resistance(v_{j-d}) + (m_j - v_{j-d}) / tracking_s``, rolled out through the
+response's lag and gain as above. The tracker's feedback is inside the tree: a scenario
+whose errors slow the car is corrected by the participant, as it is in the car. With one
+scenario, no errors, d = 0, a = 0, g = 1 and ``tracking_s`` = Delta t the tracker is
+dead-beat (``v_{j+1} = m_j``), a change of variables of the paper's problem. Speeds above
+v_max are priced, not forbidden, so that every marker sequence within [0, v_max] (the
+passive advice among them) is feasible under any response; the marker's content above
+:data:`MARKER_CORNER_HZ` is priced by c5 (a first-order high-pass of the markers from the
+one last drawn), in place of the change of the acceleration.
 """
 
 from dataclasses import dataclass, field, replace
@@ -44,7 +59,19 @@ from assist.smoothing import SmoothOps, smooth_positive
 from sim.fuel import fuel_rate_mlps
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require, require_non_negative, require_positive
-from sim.vehicle import step as vehicle_step
+from sim.vehicle import resistance_mps2, step as vehicle_step
+
+MARKER_CORNER_HZ = 0.15
+"""Corner of the high-pass whose output c5 prices in the marker formulation: below about
+0.15 Hz people invert the car's dynamics from a preview (Yamagami & Burden 2019), above
+it a moving marker is chased, not followed."""
+SATURATION_BLEND_MPS2 = 0.1
+"""The marker formulation's clip of u^f at the vehicle's limits is rounded this far either side
+of each limit (:func:`_rounded_clip`): a tracker's command saturates often, and at the exact
+clip's kink the fast solver stalled and IPOPT took up to 2 s a solve."""
+SPEED_LIMIT_WEIGHT = 100.0
+"""The marker formulation's price of a speed above v_max (per (m/s)^2), in place of the
+hard limit, so that any drawn marker sequence within [0, v_max] is feasible."""
 
 
 @dataclass(frozen=True)
@@ -83,7 +110,17 @@ class MpcWeights:
     time_gap_margin_m : float
         d0, the gap kept at standstill (m).
     time_gap_weight : float
-        On the squared shortfall of the gap (per m^2).
+        On the squared shortfall of the gap (per m^2), and of the safe-stopping room.
+    safe_stop_reaction_s : float
+        T_r > 0 holds Gipps' safe-stopping condition at every step of the horizon in every
+        scenario, softly with ``time_gap_weight``: the car, braking at
+        ``safe_stop_decel_mps2`` after reacting T_r late, stops behind where the predicted
+        lead would stop braking at ``safe_stop_lead_decel_mps2``, ``safe_stop_margin_m``
+        short of it (the stopped-equivalent lead; docs/design.md §8.1). It is the rule the
+        safety layer's cap enforces at the first control, so that the plan no longer runs
+        into it. 0, the default, leaves it out (the paper's problem).
+    safe_stop_decel_mps2, safe_stop_lead_decel_mps2, safe_stop_margin_m : float
+        b, b_lead and the standstill margin of that rule (GLOSA's defaults).
     """
 
     fuel_per_m: float = 10.0
@@ -99,12 +136,16 @@ class MpcWeights:
     time_gap_s: float = 0.0
     time_gap_margin_m: float = 4.0
     time_gap_weight: float = 50.0
+    safe_stop_reaction_s: float = 0.0
+    safe_stop_decel_mps2: float = 2.0
+    safe_stop_lead_decel_mps2: float = 3.0
+    safe_stop_margin_m: float = 3.0
 
     def __post_init__(self):
         require_non_negative(self, "fuel_per_m", "gap", "speed", "control", "stop_line_weight", "stop_line_margin_m",
                              "standstill_gap_m", "time_headway_s", "advice_change", "time_gap_s",
-                             "time_gap_margin_m", "time_gap_weight")
-        require_positive(self, "gap_scale_m")
+                             "time_gap_margin_m", "time_gap_weight", "safe_stop_reaction_s", "safe_stop_margin_m")
+        require_positive(self, "gap_scale_m", "safe_stop_decel_mps2", "safe_stop_lead_decel_mps2")
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,11 +180,15 @@ class ProblemData:
     lagged_mps2 : float
         y_{-1}, the driver's lagged advice before this step acts.
     previous_advice_mps2 : float
-        u_{-1}, the advice last given (0 before any), for the advice-change term.
+        u_{-1}, the advice last given (0 before any), for the advice-change term; in the
+        marker formulation the marker last drawn (m/s; the current speed before any).
     driver_response : bool
         Plan through an identified driver response (the problem ``with_response``, whose
         scenarios saturate u^f at the vehicle's limits), even an identity one; False is
         the paper's problem.
+    first_marker_cap_mps : float
+        The marker formulation's bound on its first free marker, from the safety layer's
+        cap on the command (docs/design.md §11.7); inf: none.
     """
 
     position_m: float
@@ -162,6 +207,7 @@ class ProblemData:
     lagged_mps2: float = 0.0
     previous_advice_mps2: float = 0.0
     driver_response: bool = False
+    first_marker_cap_mps: float = np.inf
 
     def __post_init__(self):
         require(0.0 <= self.lag_factor < 1.0, "lag_factor", "a number in [0, 1)", self.lag_factor)
@@ -192,6 +238,13 @@ class MpcProblem:
         and a, g, y_{-1} are ignored: the paper's problem, built without the response's
         terms so that its numbers stay exactly the same (a = 0, g = 1 give the same plan
         to rounding, but a larger expression graph sums in another order).
+    tracking_s : float
+        > 0: the marker formulation (module docstring), whose participant closes the gap to
+        the drawn speed in ``tracking_s`` (the preview); it implies ``with_response``.
+        0: the acceleration formulation.
+    tracking_delay_steps : int
+        d of the marker formulation: the first d decisions are the committed commands, and
+        the tracker reads the speed d steps before the step it acts in.
     """
 
     HEAD = 11
@@ -202,10 +255,15 @@ class MpcProblem:
     """Indices of a, g, y_{-1} and u_{-1} in the parameter vector."""
 
     def __init__(self, vehicle: VehicleParams, fuel: FuelParams, weights: MpcWeights, smoothing: SmoothOps,
-                 horizon: int, step_s: float, capacity: int, with_response: bool = False):
+                 horizon: int, step_s: float, capacity: int, with_response: bool = False, tracking_s: float = 0.0,
+                 tracking_delay_steps: int = 0):
+        require(tracking_s >= 0, "tracking_s", "a number >= 0", tracking_s)
+        require(0 <= tracking_delay_steps < horizon, "tracking_delay_steps", "an integer in [0, horizon)",
+                tracking_delay_steps)
         self.vehicle, self.fuel, self.weights, self.smoothing = vehicle, fuel, weights, smoothing
         self.horizon, self.step_s, self.capacity = horizon, step_s, capacity
-        self.with_response = with_response
+        self.tracking_s, self.tracking_delay = float(tracking_s), int(tracking_delay_steps) if tracking_s else 0
+        self.with_response = with_response or self.tracking_s > 0
         self.n_common = self.HEAD + 3 * horizon
         self.n_params = self.n_common + capacity * (horizon + 1)
         u = ca.SX.sym("u", horizon)
@@ -222,9 +280,14 @@ class MpcProblem:
         lead_s, lead_v, closed = common[H:H + M], common[H + M:H + 2 * M], common[H + 2 * M:H + 3 * M]
         ops = replace(self.smoothing, zeta_width_mps2=sigma)  # a parameter, for continuation in sigma
         s, v, cost, speeds = s0, v0, 0, []
+        seen, high_pass = [v0], 0.0  # the speeds at each step's start; the markers' high-pass
         for j in range(M):
+            acted = u[j]
+            if self.tracking_s > 0:
+                acted, high_pass = self._tracked(u, j, seen, previous, high_pass)
+                cost += w.advice_change * high_pass ** 2
             if self.with_response:
-                y = lag * y + (1.0 - lag) * u[j]
+                y = lag * y + (1.0 - lag) * acted
                 uf = self._saturated(gain * y + errors[j])
             else:
                 uf = u[j] + errors[j]
@@ -239,14 +302,46 @@ class MpcProblem:
                      + w.speed * (v_next - v_target) ** 2
                      + w.control / (1.0 + alpha * j) * uf * uf
                      + closed[j] * w.stop_line_weight * overrun ** 2)
-            if w.advice_change > 0:  # left out of the graph at 0, so the paper's problem is unchanged
+            if w.advice_change > 0 and not self.tracking_s:  # left out at 0, so the paper's problem is unchanged
                 cost += w.advice_change * (u[j] - (previous if j == 0 else u[j - 1])) ** 2
             if w.time_gap_s > 0:  # the car ahead inside the plan; left out at 0, as the paper's problem has it
                 shortfall = w.time_gap_margin_m + w.time_gap_s * v_next - (gap - self.vehicle.length_m)
                 cost += has_leader * w.time_gap_weight * smooth_positive(shortfall, 0.1) ** 2
+            if w.safe_stop_reaction_s > 0:  # Gipps' rule behind the stopped-equivalent lead; left out at 0
+                cost += has_leader * w.time_gap_weight * smooth_positive(self._stop_shortfall(gap, v_next, lead_v[j]),
+                                                                         0.1) ** 2
+            if self.tracking_s > 0:
+                cost += SPEED_LIMIT_WEIGHT * ca.fmax(v_next - self.vehicle.v_max_mps, 0.0) ** 2
             speeds.append(v_next)
+            seen.append(v_next)
             s, v = s_next, v_next
         return cost, ca.vertcat(*speeds)
+
+    def _stop_shortfall(self, gap, speed, lead_speed):
+        """How far the room to stop behind the braking lead falls short of what stopping needs (m):
+        ``v^2 / (2 b) + v (dt / 2 + T_r)`` against the bumper-to-bumper gap plus the lead's own
+        braking distance, less the margin (``assist.glosa.stopping_speed_mps``'s rule)."""
+        w = self.weights
+        room = gap - self.vehicle.length_m - w.safe_stop_margin_m + lead_speed ** 2 / (2.0 * w.safe_stop_lead_decel_mps2)
+        needed = speed ** 2 / (2.0 * w.safe_stop_decel_mps2) + speed * (self.step_s / 2.0 + w.safe_stop_reaction_s)
+        return needed - room
+
+    def _tracked(self, x, j: int, seen: list, previous, high_pass):
+        """The command acted on at step j in the marker formulation, and the markers' high-pass after it.
+
+        x_j for j < d is a committed command; after, the marker m_j that the tracker saw d
+        steps before, with the speed then, ``seen[j - d]``. The high-pass (corner
+        :data:`MARKER_CORNER_HZ`) runs over the markers from u_{-1}, the marker last drawn.
+        """
+        d = self.tracking_delay
+        if j < d:
+            return x[j], high_pass
+        v_seen = seen[j - d]
+        command = resistance_mps2(v_seen, self.vehicle) + (x[j] - v_seen) / self.tracking_s
+        corner_s = 1.0 / (2.0 * np.pi * MARKER_CORNER_HZ)
+        keep = corner_s / (corner_s + self.step_s)
+        before = previous if j == d else x[j - 1]
+        return command, keep * (high_pass + x[j] - before)
 
     def _saturated(self, uf):
         """The applied control held within [u_min, u_max], as the vehicle holds it (Eq. 1 clips it).
@@ -260,7 +355,10 @@ class MpcProblem:
         scenario inside the limits is exactly the paper's; its kink is met only by
         scenarios at a limit.
         """
-        return ca.fmin(ca.fmax(uf, self.vehicle.u_min_mps2), self.vehicle.u_max_mps2)
+        low, high = self.vehicle.u_min_mps2, self.vehicle.u_max_mps2
+        if self.tracking_s > 0:  # a tracker's command saturates often (a marker far below the speed)
+            return _rounded_clip(uf, low, high, SATURATION_BLEND_MPS2)
+        return ca.fmin(ca.fmax(uf, low), high)
 
     def nlp(self, mapped: bool = False) -> dict:
         """The NLP ``{x, p, f, g}``: x = u, g = every scenario's speeds (scenario-major).
@@ -340,6 +438,9 @@ class MpcProblem:
         M, K = self.horizon, self.capacity
         if not self.with_response and (data.lag_factor != 0.0 or data.gain != 1.0):
             raise ValueError("a driver with a lag or a gain needs a problem built with_response")
+        if self.tracking_s > 0 and len(data.committed_mps2) != self.tracking_delay:
+            raise ValueError(f"the marker problem was built for {self.tracking_delay} committed commands, "
+                             f"not {len(data.committed_mps2)}")
         errors, weights = np.atleast_2d(np.asarray(data.errors_mps2, dtype=float)), np.asarray(data.weights, float)
         n = errors.shape[0]
         if n > K:
@@ -364,12 +465,14 @@ class MpcProblem:
         The speeds after the first ``committed_steps`` steps follow from advice already
         given, so no plan can change them; only the later ones are held to v_max.
         """
+        if self.tracking_s > 0:  # the marker formulation prices the limit instead
+            return np.full(self.horizon * self.capacity, np.inf)
         per_step = np.where(np.arange(self.horizon) < committed_steps, np.inf, self.vehicle.v_max_mps)
         return np.tile(per_step, self.capacity)
 
     def control_bounds(self, errors_mps2: np.ndarray, committed_mps2: np.ndarray | tuple = (),
-                       lag_factor: float = 0.0, gain: float = 1.0, saturating: bool = False
-                       ) -> tuple[np.ndarray, np.ndarray]:
+                       lag_factor: float = 0.0, gain: float = 1.0, saturating: bool = False,
+                       first_marker_cap_mps: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
         """Box bounds on u that keep u^f = g y + omega within [u_min, u_max] in every scenario.
 
         The applied control at step j stays in the box when ``y_j`` lies in
@@ -387,7 +490,17 @@ class MpcProblem:
         [u_min, u_max].
 
         The first ``len(committed_mps2)`` controls are fixed to the advice already given.
+
+        In the marker formulation the free decisions are drawn speeds, within [0, v_max],
+        the first of them at most ``first_marker_cap_mps`` (the safety layer's cap inside
+        the plan, so that the rest of the plan knows of it).
         """
+        d = len(committed_mps2)
+        if self.tracking_s > 0:
+            lower, upper = np.zeros(self.horizon), np.full(self.horizon, self.vehicle.v_max_mps)
+            upper[d] = min(upper[d], max(first_marker_cap_mps, 0.0))
+            lower[:d] = upper[:d] = committed_mps2
+            return lower, upper
         errors = np.atleast_2d(errors_mps2)
         if saturating:
             errors = np.zeros_like(errors[:1])
@@ -397,6 +510,14 @@ class MpcProblem:
         if lag_factor > 0.0:  # hold u_i to every later step's interval (running extremes from the end)
             lower = np.maximum.accumulate(lower[::-1])[::-1]
             upper = np.minimum.accumulate(upper[::-1])[::-1]
-        d = len(committed_mps2)
         lower[:d] = upper[:d] = committed_mps2
         return lower, upper
+
+
+def _rounded_clip(x, low: float, high: float, blend: float):
+    """x clipped to [low, high], the corners rounded by parabolas over ``blend`` either side of each
+    limit: exactly x between ``low + blend`` and ``high - blend``, once differentiable everywhere."""
+    upper = high - (high + blend - x) ** 2 / (4.0 * blend)
+    lower = low + (x - low + blend) ** 2 / (4.0 * blend)
+    inside = ca.if_else(x > high - blend, ca.if_else(x < high + blend, upper, high), x)
+    return ca.if_else(x < low + blend, ca.if_else(x > low - blend, lower, low), inside)

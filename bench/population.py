@@ -1,7 +1,7 @@
 """The population benchmark: synthetic HUD participants through the default protocol (docs/design.md §11.6).
 
 Run: python bench/session.py population [--participants 12] [--duration S] [--jobs 2]
-         [--kinds keyboard,pedal] [--keyboard-modes ramp,lever] [--advice legacy,followable] [--json FILE]
+         [--kinds keyboard,pedal] [--keyboard-modes ramp,lever] [--advice legacy,followable,planned] [--json FILE]
 
 Every participant P01..PN of each kind (and, for the keyboard, each keyboard mode) drives
 the whole protocol headless once per advice (``driverloop session --synthetic KIND
@@ -38,7 +38,7 @@ from study.recording.bids import SIDECAR, find_runs
 from study.statistics import BOOTSTRAP_METHOD, Estimate, bootstrap_paired_difference, paired_difference
 
 KINDS = ("keyboard", "pedal")
-ADVICES = ("legacy", "followable")
+ADVICES = ("legacy", "followable", "planned")
 CONDITIONS = ("passive", "personalised", "paper-smpc")
 REFERENCE_KIND, REFERENCE_PARTICIPANT = "perfect", "P01"
 RESPONSE_KEYS = ("delay_s", "lag_s", "gain")

@@ -4,7 +4,7 @@ Run:
   python bench/session.py personalisation [--driver heavy-footed]        # fast, headless
   python bench/session.py frames [--duration 600]                         # real time, headless
   python bench/session.py population [--participants 12] [--duration S] [--jobs 2] [--kinds keyboard,pedal]
-                                     [--keyboard-modes ramp,lever] [--advice legacy,followable] [--json FILE]
+                                     [--keyboard-modes ramp,lever] [--advice legacy,followable,planned] [--json FILE]
   python bench/session.py advice-change [--weights 0,1,4] [--participants 6] [--duration S] [--jobs 2] [--json FILE]
   python bench/session.py speed [--synthetic pedal] [--keyboard-mode ramp] [--profile 15] [--against REF]
 

@@ -116,6 +116,7 @@ class PersonalDriverModel:
         self._residual = TransitionEstimator(prior, forgetting) if self.personal else self._population
         self._bins = population_bins
         self._identifier = ResponseIdentifier(step_s, max_delay_steps)
+        self._closed_loop: ResponseModel | None = None
         self._predictor = ResponsePredictor(max_delay_steps)
         self._gate = gate if gate is not None else PersonalisationGate()
         self._practice: list[tuple[list, list]] = [([], [])]
@@ -257,12 +258,26 @@ class PersonalDriverModel:
         mpg (docs/design.md §11.3).
         """
         identified = self.response_model
+        if identified.method == "closed-loop-iv":
+            return identified
         return replace(identified, gain=1.0, gain_sd=0.0)
 
     @property
     def response_model(self) -> ResponseModel:
-        """The identified response (the identity in legacy mode)."""
-        return self._identifier.model if self.personal else ResponseModel.identity(self.step_s)
+        """The identified response: identified in closed loop when a block gave one
+        (:meth:`identified_in_closed_loop`), else online; the identity in legacy mode."""
+        if not self.personal:
+            return ResponseModel.identity(self.step_s)
+        return self._closed_loop if self._closed_loop is not None else self._identifier.model
+
+    def identified_in_closed_loop(self, model: ResponseModel | None) -> None:
+        """Plan with ``model``, the participant's tracking of the marker identified with a known
+        excitation (``drivermodel.tracking``; docs/design.md §11.8), in place of the online
+        estimate; ``None`` (too few samples) keeps what there is. Its gain is planned with:
+        it is the gain on the marker, identified consistently, not the closed-loop artefact
+        that the gain on the advised acceleration is (:attr:`planned_response`)."""
+        if model is not None and self.personal:
+            self._closed_loop = model
 
     @property
     def last_residual_mps2(self) -> float | None:

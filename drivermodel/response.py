@@ -65,9 +65,16 @@ class ResponseModel:
     delay_sd_s, lag_sd_s, gain_sd : float
         Standard errors (see :class:`ResponseIdentifier`).
     samples : int
-        Steps the model was identified from.
+        Steps (or, in closed loop, samples) the model was identified from.
     step_s : float
         The control step the model runs at.
+    method : str
+        How it was identified: ``online-output-error`` (:class:`ResponseIdentifier`, from
+        advice and applied control) or ``closed-loop-iv`` (:mod:`drivermodel.tracking`,
+        from marker and speed with a known excitation; its gain is on the marker,
+        relative to the nominal tracker).
+    excitation : dict or None
+        The excitation it was identified with (``Multisine.describe()``), if any.
     """
 
     delay_s: float
@@ -78,6 +85,8 @@ class ResponseModel:
     gain_sd: float
     samples: int
     step_s: float
+    method: str = "online-output-error"
+    excitation: dict | None = None
 
     def __post_init__(self):
         require(self.step_s > 0, "step_s", "a number > 0", self.step_s)
@@ -102,7 +111,8 @@ class ResponseModel:
     def to_json(self) -> dict:
         return {"delay_s": round(self.delay_s, 3), "lag_s": round(self.lag_s, 3), "gain": round(self.gain, 3),
                 "delay_sd_s": round(self.delay_sd_s, 3), "lag_sd_s": round(self.lag_sd_s, 3),
-                "gain_sd": round(self.gain_sd, 3), "samples": int(self.samples)}
+                "gain_sd": round(self.gain_sd, 3), "samples": int(self.samples), "method": self.method,
+                "excitation": self.excitation}
 
     @classmethod
     def identity(cls, step_s: float, samples: int = 0) -> "ResponseModel":

@@ -185,7 +185,7 @@ def test_a_delay_beyond_the_horizon_leaves_the_plan_its_last_control():
 def test_a_fallback_advises_the_shifted_plans_control_the_delayed_driver_will_act_on(monkeypatch):
     mpc = controller()
     first = mpc.advise(observation(0, response=DriverResponse(2, 0.5, 1.0, 0.0)))
-    monkeypatch.setattr(mpc, "_solve", lambda data, count, speed: (None, 0.0, ["injected failure"]))
+    monkeypatch.setattr(mpc, "_solve", lambda data, speed: (None, 0.0, ["injected failure"]))
     obs = observation(1, 10.0, 5.0, 0.0, DriverResponse(2, 0.5, 1.0, 0.0))
     fallback = mpc.advise(obs)
     assert fallback.fallback

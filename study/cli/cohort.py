@@ -46,7 +46,7 @@ def add_parser(subparsers) -> None:
                         f"names them (default 1; the last is at most {MAX_PARTICIPANT_NUMBER})")
     p.add_argument("--keyboard-mode", default="ramp",
                    help="a keyboard participant's keys: ramp or lever (default ramp)")
-    p.add_argument("--advice", help="how advice is shown: followable or legacy (default: the protocol's advice key)")
+    p.add_argument("--advice", help="how advice is shown: followable, planned or legacy (default: the protocol's advice key)")
     p.add_argument("--error-scale", action="append", default=[], metavar="CONDITION=FACTOR",
                    help="a planted effect: with --synthetic keyboard or pedal, errors FACTOR times larger, in "
                         "(0, 10], in that condition's blocks (repeatable, one per condition)")

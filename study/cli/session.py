@@ -55,8 +55,9 @@ def add_parser(subparsers) -> None:
                    help="the keyboard's pedals: ramp (a held key ramps the pedal, released it springs back) or lever "
                         "(each press steps a held level); for a person and for --synthetic keyboard (default ramp)")
     p.add_argument("--advice", help="how advice is shown: followable (the plan's speed ahead, a band, a steady cue; "
-                                    "learns the participant's bins and response) or legacy (default: the protocol's "
-                                    "advice key)")
+                                    "learns the participant's bins and response), planned (the marker the plan decides for a "
+                                    "participant who tracks it, with the same band, cue and learning) or legacy "
+                                    "(default: the protocol's advice key)")
     p.add_argument("--device", type=int, default=0, help="joystick index (default 0)")
     p.add_argument("--calibration", type=path_argument, default=DEFAULT_FILE, help=f"calibration file (default {DEFAULT_FILE})")
     p.add_argument("--duration", type=float, help="override every block's duration (s, at most 3600)")

@@ -18,17 +18,24 @@ Two ways of showing the same advice u(k):
 * ``legacy``: the marker is the speed u(k) gives after one control step (Eq. 1), held
   through the step, without a band; the cue is the applied control against u(k)
   (:func:`study.lab.cue.legacy_cue`).
+* ``planned``: the marker is the plan's own decision, the drawn speed of the step under
+  way (``assist.mpc_problem``'s marker formulation, docs/design.md §11.7), with the band
+  and cue of the followable advice (:func:`study.lab.preview.planned_marker`). A capped
+  advice's marker is already the plan's first (the controller lowers it), and a fallback
+  without a plan draws the marker whose nominal command is u(k): the speed that holding
+  u(k) for ``preview_s`` gives, as the followable fallback previews.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
+from drivermodel.excitation import Multisine
 from sim.messages import Plan
 from sim.params import VehicleParams
 from sim.vehicle import resistance_mps2
 from study.lab.cue import Cue, legacy_cue
-from study.lab.preview import Preview, advice_preview
+from study.lab.preview import Preview, advice_preview, planned_marker
 
 
 @dataclass(frozen=True)
@@ -78,16 +85,20 @@ class AdviceShown:
     Parameters
     ----------
     mode : str
-        ``followable`` or ``legacy``.
+        ``followable``, ``planned`` or ``legacy``.
     preview_s : float
         The followable marker's look-ahead.
     vehicle : VehicleParams
     step_s : float
         The control step (the legacy marker's look-ahead).
+    excitation : Multisine, optional
+        A known signal added to the marker, held inside its band (docs/design.md §11.8).
     """
 
-    def __init__(self, mode: str, preview_s: float, vehicle: VehicleParams, step_s: float):
+    def __init__(self, mode: str, preview_s: float, vehicle: VehicleParams, step_s: float,
+                 excitation: Multisine | None = None):
         self.mode, self.preview_s, self.vehicle, self.step_s = mode, preview_s, vehicle, step_s
+        self.excitation = excitation
         self.cue = Cue()
         self.control: float | None = None
         self.plan: Plan | None = None
@@ -114,12 +125,13 @@ class AdviceShown:
             self.plan = self.legacy_speed_mps = None
             return Shown()
         self.legacy_speed_mps = one_step_speed_mps(speed_mps, control_mps2, self.step_s, self.vehicle)
-        if plan is not None and cap_cut_mps2 > 0:
+        if plan is not None and cap_cut_mps2 > 0 and self.mode == "followable":
             plan = lowered_by_cap(plan, time_s, cap_cut_mps2, self.step_s)
         if plan is None:
             ahead = one_step_speed_mps(speed_mps, control_mps2, self.preview_s, self.vehicle)
             plan = Plan(np.array([time_s, time_s + self.preview_s]), np.zeros(2), np.array([speed_mps, ahead]),
-                        np.array([control_mps2]))
+                        np.array([control_mps2]), advised_speeds_mps=np.array([ahead, ahead])
+                        if self.mode == "planned" else None)
         self.plan = plan
         return self.at(time_s)
 
@@ -127,13 +139,23 @@ class AdviceShown:
         """The marker (and band) at ``time_s``: the followable one moves with the frame's time."""
         if self.control is None:
             return Shown()
-        if self.mode == "followable":
-            p = advice_preview(self.plan, time_s, self.preview_s)
-            return Shown(p.speed_mps, p.band_low_mps, p.band_high_mps, p.preview_s)
+        if self.mode != "legacy":
+            shown = advice_preview if self.mode == "followable" else planned_marker
+            p = shown(self.plan, time_s, self.preview_s)
+            speed = p.speed_mps
+            if self.excitation is not None:
+                speed = min(max(speed + self.excitation_at(time_s), p.band_low_mps), p.band_high_mps)
+            return Shown(speed, p.band_low_mps, p.band_high_mps, p.preview_s)
         return Shown(self.legacy_speed_mps)
+
+    def excitation_at(self, time_s: float) -> float:
+        """The known signal added to the marker at ``time_s`` (0 without one or without advice)."""
+        if self.excitation is None or self.control is None:
+            return 0.0
+        return self.excitation.value_at(time_s)
 
     def cue_at(self, shown: Shown, speed_mps: float, applied_mps2: float, time_s: float) -> str | None:
         """The cue drawn with ``shown``: the band's (with hysteresis) or the legacy one."""
-        if self.mode == "followable":
+        if self.mode != "legacy":
             return self.cue.update(speed_mps, shown.preview(), time_s)
         return legacy_cue(applied_mps2, self.control)

@@ -78,6 +78,11 @@ class BlockLearning:
             response = DriverResponse(response.delay_steps, a, response.gain, a * before + (1.0 - a) * acted_on)
         return model, response, model.last_residual_mps2
 
+    def identified_in_closed_loop(self, model) -> None:
+        """The block's tracking, identified with its excitation (``None``: too few samples), for the
+        learner to plan with (:meth:`PersonalDriverModel.identified_in_closed_loop`)."""
+        self.learner.identified_in_closed_loop(model)
+
     def sidecar(self) -> dict:
         """The block's learning for its sidecar (docs/design.md §11.2-§11.4)."""
         learner = self.learner

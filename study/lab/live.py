@@ -38,7 +38,9 @@ from sim.messages import Advice, Observation, V2VMessage
 from sim.metrics import count_collisions
 from sim.vehicle import clip_control, step as vehicle_step
 from study.lab.advice_shown import AdviceShown
+from drivermodel.excitation import Multisine
 from study.lab.hud import Hud, HudState
+from study.lab.identification import TrackingLog, deciding_at_light
 from study.lab.inputs import FrameInput, InputSource, applied_control
 from study.lab.learning import BlockLearning
 from study.lab.planner import InlinePlanner, PlannerProcess, PlannerSpec
@@ -66,7 +68,8 @@ class LiveSettings:
     planner_settings : tuple of str
     noise_seed : int
     advice : str
-        ``followable`` or ``legacy`` (:mod:`study.lab.advice_shown`).
+        ``followable``, ``planned`` or ``legacy`` (:mod:`study.lab.advice_shown`); ``planned``
+        plans the drawn markers (:attr:`plan_settings`).
     preview_s : float
         The followable marker's look-ahead.
     render : bool
@@ -78,6 +81,11 @@ class LiveSettings:
         Build the planner's problems before each block, for the real-time deadline
         (:meth:`study.lab.planner.PlannerProcess.configure`); a session that waits for
         every solve (not ``realtime``) gives the same advice without.
+    excitation_mps : float
+        Peak of the known multisine on the planned advice's marker (0: none;
+        docs/design.md §11.8) ...
+    excitation_in_blocks : bool
+        ... in the practice only, or in every block.
     planner_process : bool
         Solve in a planner process of its own, so that no solve stalls a frame (a person's
         session, or one paced in real time); otherwise in the session's process
@@ -98,13 +106,25 @@ class LiveSettings:
     render: bool = True
     warm_up: bool = True
     planner_process: bool = True
+    excitation_mps: float = 0.0
+    excitation_in_blocks: bool = False
 
     @classmethod
     def for_protocol(cls, protocol, **choices) -> "LiveSettings":
         """The settings of a session of ``protocol``: its population profile, planner settings,
         advice and preview, with ``choices`` (the other fields) given."""
         return cls(population_profile=protocol.population_profile, planner_settings=protocol.planner_settings,
-                   advice=protocol.advice, preview_s=protocol.preview_s, **choices)
+                   advice=protocol.advice, preview_s=protocol.preview_s, excitation_mps=protocol.excitation_mps,
+                   excitation_in_blocks=protocol.excitation_in_blocks, **choices)
+
+    @property
+    def plan_settings(self) -> tuple[str, ...]:
+        """The planner's settings: the protocol's, and for the planned advice the marker
+        formulation for a participant who closes the gap to the marker over the preview
+        (docs/design.md §11.7)."""
+        if self.advice != "planned":
+            return self.planner_settings
+        return (*self.planner_settings, f"controller.mpc.marker_tracking_s={self.preview_s}")
 
     @classmethod
     def unpaced(cls, protocol, **choices) -> "LiveSettings":
@@ -158,10 +178,15 @@ class BlockDrive:
     settings : LiveSettings
     lead_gap_m : float
         A simulated car ahead (0: none).
+    practice : bool
+        The session's practice block: the planned advice's marker carries the protocol's
+        excitation (in every block with ``excitation_in_blocks``), and a block that does
+        not plan through the participant's model identifies their tracking from it
+        (:mod:`study.lab.identification`).
     """
 
     def __init__(self, block: Block, scenario, source: InputSource, hud: Hud, recorder: RunRecorder, learner,
-                 settings: LiveSettings, lead_gap_m: float):
+                 settings: LiveSettings, lead_gap_m: float, practice: bool = False):
         self.block, self.scenario, self.source, self.hud, self.recorder = block, scenario, source, hud, recorder
         self.settings = settings
         self.learning = BlockLearning(learner, recorder, block.condition == "personalised")
@@ -181,7 +206,11 @@ class BlockDrive:
         self.kalman = AccelerationFilter(self.frame_s, max(settings.speed_noise_mps, 1e-3), initial_speed_mps=self.v) \
             if settings.speed_noise_mps > 0 else None
         self.noise = np.random.default_rng([settings.noise_seed, block.seed, 6])
-        self.shown = AdviceShown(settings.advice, settings.preview_s, self.vp, self.step_s)
+        excited = settings.advice == "planned" and settings.excitation_mps > 0 and self.advising and \
+            (practice or settings.excitation_in_blocks)
+        excitation = Multisine(settings.excitation_mps, seed=block.seed) if excited else None
+        self.shown = AdviceShown(settings.advice, settings.preview_s, self.vp, self.step_s, excitation)
+        self.tracking = TrackingLog(excitation, self.frame_s, self.vp) if excited else None
 
     # -- planner -----------------------------------------------------------------------
     def prepare(self, planner: PlannerProcess | InlinePlanner) -> None:
@@ -190,7 +219,7 @@ class BlockDrive:
             return
         self.planner = planner
         spec = PlannerSpec(self.block.scenario, self.block.condition, self.settings.population_profile,
-                           self.block.seed, self.settings.planner_settings,
+                           self.block.seed, self.settings.plan_settings,
                            driver_response=self.learning.personalised and self.learning.learner.personal)
         model, response, _ = self.learning.request()
         planner.configure(spec, self._observation(0, 0.0, self.s, self.v, None, response), model=model,
@@ -250,6 +279,8 @@ class BlockDrive:
             self.frame += 1
         if self.planner is not None:
             self.planner.finish_block()
+        if self.tracking is not None and not self.learning.personalised:
+            self.learning.identified_in_closed_loop(self.tracking.identify(self.step_s, self.settings.preview_s))
         if self.cap_bindings:
             rec.event(self.t, "cap_bindings", f"the safety cap lowered the plan's advice on {self.cap_bindings} "
                                               "step(s)")
@@ -331,6 +362,7 @@ class BlockDrive:
             "driver_model": self.learning.learner.active if self.advising else None, **light_info,
             "gap_m": None if self.lead is None else self.lead["s"] - self.s - self.vp.length_m,
             "solve_ms": None if late or self.advice is None else self.advice.solve_ms, "late_solve": late,
+            "excitation_mps": self.shown.excitation_at(self.t),
             "cap_bound": cap_bound if self.advising else None}
         if self.advising and not self.planner.pending:
             self._request(self.step + 1, self.t + self.step_s, u)
@@ -405,6 +437,10 @@ class BlockDrive:
             light_countdown_s=spat.time_to_change_s if spat else None,
             mpg=miles_per_gallon(travelled, self.fuel_ml) if travelled > 20 else None,
             notifications=[tuple(n) for n in self.notifications], show_help=self.help_on, paused=self.paused)
+        if self.tracking is not None and self.step_state is not None:
+            deciding = spat is not None and deciding_at_light(str(spat.phase), spat.time_to_change_s,
+                                                              spat.stop_line_m - self.s, self.v)
+            self.tracking.frame(self.frame, shown.speed_mps, self.v, self.uf, deciding)
         if not self.settings.render:
             self.display = state.display()
             return

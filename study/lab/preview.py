@@ -98,7 +98,33 @@ def advice_preview(plan: Plan, now_s: float, preview_s: float = DEFAULT_PREVIEW_
     expected = float(np.interp(at_s, plan.times_s, plan.speeds_mps))
     speed = expected if plan.advised_speeds_mps is None else float(np.interp(at_s, plan.times_s,
                                                                              plan.advised_speeds_mps))
-    speed = max(speed, 0.0)
+    return _with_band(plan, at_s, max(speed, 0.0), preview_s, min_half_band_mps)
+
+
+def planned_marker(plan: Plan, now_s: float, preview_s: float = DEFAULT_PREVIEW_S,
+                   min_half_band_mps: float = MIN_HALF_BAND_MPS) -> Preview:
+    """The planned advice's marker (docs/design.md §11.7): the drawn speed the plan decided,
+    moving linearly from one control step's marker to the next, and the band of
+    :func:`advice_preview`.
+
+    ``plan.advised_speeds_mps`` are the plan's markers, one per control step from
+    ``plan.times_s[0]`` (a plan of the marker formulation, ``assist.mpc_problem``); its
+    participant closes the gap to them in ``preview_s``, so the band is the scenarios'
+    spread ``preview_s`` ahead, carried onto the marker. Before the plan's first time its
+    first marker is drawn, beyond its last its last. (Held through each step instead, the
+    marker jumped every 0.5 s, and 4 pedal participants made 1.0 mpg less under the
+    passive advice, docs/findings.md.)
+    """
+    require(plan.advised_speeds_mps is not None, "plan.advised_speeds_mps", "the plan's markers", None)
+    require(math.isfinite(now_s), "now_s", "a finite time", now_s)
+    marker = float(np.interp(now_s, plan.times_s, plan.advised_speeds_mps))
+    return _with_band(plan, now_s + preview_s, max(marker, 0.0), preview_s, min_half_band_mps)
+
+
+def _with_band(plan: Plan, at_s: float, speed: float, preview_s: float, min_half_band_mps: float) -> Preview:
+    """``speed`` with the scenarios' spread at ``at_s`` about the expected speed carried onto it, at
+    least ``min_half_band_mps`` either side (clamped at 0)."""
+    expected = float(np.interp(at_s, plan.times_s, plan.speeds_mps))
     low = high = speed
     if plan.speed_low_mps is not None and plan.speed_high_mps is not None:  # the spread about the expected speed
         low = speed + float(np.interp(at_s, plan.times_s, plan.speed_low_mps)) - expected

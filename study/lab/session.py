@@ -151,7 +151,7 @@ def run_session(options: SessionOptions) -> SessionResult:
     population = _profile(protocol.population_profile)
     learner = PersonalDriverModel(population.bins, population.chain.transition, protocol.prior_strength,
                                   load_scenario(protocol.practice.scenario).world.step_s,
-                                  personal=options.live.advice == "followable",
+                                  personal=options.live.advice != "legacy",
                                   population_name=population.driver_id)
     folder = check_run_folder(options.out, options.participant, options.session)
     session_dir = session_folder(options.out, options.participant, options.session)
@@ -175,11 +175,11 @@ def run_session(options: SessionOptions) -> SessionResult:
                 "input": source.describe(), "keyboard_mode": _keyboard_mode(options), "realtime": options.live.realtime,
                 "frame_rate": options.live.frame_rate, "population_profile": population.driver_id,
                 "advice": options.live.advice,
-                "preview_s": options.live.preview_s if options.live.advice == "followable" else None,
+                "preview_s": options.live.preview_s if options.live.advice != "legacy" else None,
                 "profile_before": _profile_state(learner),
                 **({"error_scale": _error_scale(options, block)} if options.error_scale else {})})
             drive = BlockDrive(block, scenario, source, hud, recorder, learner, options.live,
-                               protocol.lead_vehicle_gap_m)
+                               protocol.lead_vehicle_gap_m, practice=index == 0)
             _show(hud, options, block.name, [block.instructions or "Follow the advice.", "Preparing the advice..."],
                   "", f"{block.name}_instructions")
             drive.prepare(planner)

@@ -10,7 +10,7 @@ BEH_COLUMNS = (
     "applied_control_mps2", "error_mps2", "error_bin", "target_speed_mps", "fuel_ml", "advised_speed_mps",
     "next_light", "light_phase", "light_countdown_s", "gap_m", "solve_ms", "late_solve",
     "advised_band_low_mps", "advised_band_high_mps", "preview_s", "cue", "residual_mps2", "saturated",
-    "driver_model", "cap_bound",
+    "driver_model", "cap_bound", "excitation_mps",
 )
 """The step log's columns. ``advised_speed_mps`` is the marker the HUD showed at the step's
 start (the followable preview ``preview_s`` ahead, or the legacy speed after one step,
@@ -20,7 +20,8 @@ step's first frame. ``error_mps2`` is u^f - u against the step's advice u(k);
 legacy advice) and ``error_bin`` its bin in the learner's bins then in use; ``saturated``
 whether it lies outside them; ``driver_model`` the model (``population`` or ``personal``)
 the learner's gate had chosen when the step began (docs/design.md §11.2-§11.5); ``cap_bound``
-whether the safety cap lowered the plan's advice u(k) (docs/design.md §8)."""
+whether the safety cap lowered the plan's advice u(k) (docs/design.md §8); ``excitation_mps``
+the known signal in the marker at the step's start (0 where none, docs/design.md §11.8)."""
 BEH_COLUMN_DESCRIPTIONS = {
     "onset_s": {"Description": "time of the step's start since the block's start", "Units": "s"},
     "block": {"Description": "the protocol's block (one run per block)"},
@@ -63,6 +64,8 @@ BEH_COLUMN_DESCRIPTIONS = {
                      "Levels": {"population": "the population's model", "personal": "the participant's own"}},
     "cap_bound": {"Description": "whether the safety cap on the car ahead lowered the plan's advice (n/a without "
                                  "advice)", "Levels": {"0": "the plan's advice", "1": "lowered by the cap"}},
+    "excitation_mps": {"Description": "the known signal added to the drawn marker at the step's start, for "
+                                      "identification in closed loop (0 where none)", "Units": "m/s"},
 }
 """The step log's column descriptions (its BIDS data dictionary, ``task-ecodrive_beh.json``
 at the root, :mod:`study.recording.dataset`)."""

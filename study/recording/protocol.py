@@ -17,15 +17,18 @@ from dataclasses import dataclass
 
 from sim.validation import require
 from study.errors import InputError
+from drivermodel.excitation import MAX_PEAK_MPS
 from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN
 from study.recording.bids import participant_label
 
 CONDITIONS = ("none", "passive", "personalised", "paper-smpc")
-ADVICE_MODES = ("followable", "legacy")
-"""How advice is shown (docs/design.md §11.5): ``followable`` shows the plan's speed
+ADVICE_MODES = ("followable", "planned", "legacy")
+"""How advice is shown (docs/design.md §11.5, §11.7): ``followable`` shows the plan's speed
 ``preview_s`` ahead with its band and a cue with hysteresis, and the session learns the
-participant's own bins and response; ``legacy`` shows the speed after one control step
-(Eq. 1) and the cue of applied against advised control, on the population's bins."""
+participant's own bins and response; ``planned`` shows the marker the plan itself decides
+for a participant who tracks it (the MPC's marker formulation), with the same band, cue
+and learning; ``legacy`` shows the speed after one control step (Eq. 1) and the cue of
+applied against advised control, on the population's bins."""
 
 MAX_BLOCKS = 100
 """The most experimental blocks a protocol may have: a block's position in its session is at most this."""
@@ -105,6 +108,12 @@ class Protocol:
     preview_s : float
         How far ahead the followable advice previews the plan's speed (s), within
         :data:`PREVIEW_RANGE_S` and the planner's horizon.
+    excitation_mps : float
+        Peak of the known multisine added to the planned advice's marker in the practice
+        block (``drivermodel.excitation``; 0: none), from which the participant's tracking
+        is identified in closed loop (docs/design.md §11.8).
+    excitation_in_blocks : bool
+        Add it in the experimental blocks too (their identification refreshes the model).
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -123,6 +132,8 @@ class Protocol:
     lead_vehicle_gap_m: float = 40.0
     advice: str = "followable"
     preview_s: float = 2.0
+    excitation_mps: float = 0.0
+    excitation_in_blocks: bool = False
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -133,6 +144,8 @@ class Protocol:
         require(self.prior_strength >= 0, "prior_strength", "a number >= 0", self.prior_strength)
         require(self.lead_vehicle_gap_m >= 0, "lead_vehicle_gap_m", "a number >= 0", self.lead_vehicle_gap_m)
         require(self.advice in ADVICE_MODES, "advice", " or ".join(ADVICE_MODES), self.advice)
+        require(0 <= self.excitation_mps <= MAX_PEAK_MPS, "excitation_mps", f"a speed in [0, {MAX_PEAK_MPS}] m/s",
+                self.excitation_mps)
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)
