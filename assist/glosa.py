@@ -136,7 +136,7 @@ class GlosaController:
 
     def _following_accel(self, obs: Observation) -> float:
         """Car following: a desired time gap, capped by a Gipps-style safe speed."""
-        c, dt, v = self.config, obs.step_s, obs.speed_mps
+        c, v = self.config, obs.speed_mps
         lead = obs.predecessor
         gap = lead.position_m - obs.position_m - self.vehicle.length_m
         desired = c.standstill_gap_m + c.time_headway_s * v

@@ -318,7 +318,6 @@ class MpcController:
         of markers that keeps a time gap is capped by the safe speed alone (§8.1)."""
         if not (self.config.safety_filter and obs.predecessor is not None):
             return np.inf
-        # planning markers, the plan keeps the time gap itself, and the cap is the safe speed alone
         cap = self.fallback.following_cap_mps2(obs, safe_only=self.tracking and self.config.weights.time_gap_s > 0)
         return cap / obs.response.gain if obs.response is not None else cap
 

@@ -2,7 +2,7 @@
 
 Run:
   python bench/session.py personalisation [--driver heavy-footed]        # fast, headless
-  python bench/session.py frames [--duration 600]                         # real time, headless
+  python bench/session.py frames [--duration 600] [--advice A]          # real time, headless
   python bench/session.py population [--participants 12] [--duration S] [--jobs 2] [--kinds keyboard,pedal]
                                      [--keyboard-modes ramp,lever] [--advice legacy,followable,planned] [--json FILE]
   python bench/session.py advice-change [--weights 0,1,4] [--participants 6] [--duration S] [--jobs 2] [--json FILE]
@@ -117,14 +117,14 @@ def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float 
     return Path(target)
 
 
-def frames(duration_s: float) -> None:
+def frames(duration_s: float, advice: str = "followable") -> None:
     with tempfile.TemporaryDirectory() as out:
         lab = load_protocol("default").planner_settings  # the lab's planner: its advice-change and time-gap terms
         added = tuple(x for x in lab if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
         protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s)
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
-                    "followable", "--realtime", "--protocol", str(protocol), "--out", out])
-        print(f"real-time headless session of {duration_s:g} s, keyboard participant, followable advice, 60 fps target"
+                    advice, "--realtime", "--protocol", str(protocol), "--out", out])
+        print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
               f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
@@ -230,8 +230,11 @@ def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="what", required=True)
     sub.add_parser("personalisation").add_argument("--driver", default="heavy-footed")
-    sub.add_parser("frames").add_argument("--duration", type=_positive(float, 3600, "seconds"), default=600.0,
-                                          help="the whole session's length (s, default 600)")
+    q = sub.add_parser("frames")
+    q.add_argument("--duration", type=_positive(float, 3600, "seconds"), default=600.0,
+                   help="the whole session's length (s, default 600)")
+    q.add_argument("--advice", choices=pop.ADVICES, default="followable",
+                   help="the advice shown (default followable; planned plans the drawn markers)")
     for name, default_n in (("population", 12), ("advice-change", 6)):
         q = sub.add_parser(name)
         q.add_argument("--participants", type=_positive(int, 99, "a whole number"), default=default_n,
@@ -263,7 +266,7 @@ if __name__ == "__main__":
     if args.what == "personalisation":
         personalisation(args.driver)
     elif args.what == "frames":
-        frames(args.duration)
+        frames(args.duration, args.advice)
     elif args.what == "population":
         population(args)
     elif args.what == "speed":

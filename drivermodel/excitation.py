@@ -36,8 +36,10 @@ class Multisine:
     Equal amplitudes put most of the marker's motion at the lowest lines, where a lag and a
     delay look alike (both only shift the phase, by about omega (lag + delay)); amplitudes
     in proportion to frequency give the marker's rate equal lines and the high lines,
-    where the lag also lowers the gain, their weight. In a first test that took the lag's
-    error in closed-loop identification from up to 60% to within 16% (docs/findings.md).
+    where the lag also lowers the gain, their weight. With the instrumental-variable
+    estimate tried first that mattered (lag errors of up to 60% with equal amplitudes);
+    with the prediction-error method used (:mod:`drivermodel.tracking`) both recover the
+    lag of 12 practice blocks within 30% (docs/findings.md).
 
     Attributes
     ----------

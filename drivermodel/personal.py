@@ -258,8 +258,6 @@ class PersonalDriverModel:
         mpg (docs/design.md §11.3).
         """
         identified = self.response_model
-        if identified.method == "closed-loop-iv":
-            return identified
         return replace(identified, gain=1.0, gain_sd=0.0)
 
     @property
@@ -273,9 +271,9 @@ class PersonalDriverModel:
     def identified_in_closed_loop(self, model: ResponseModel | None) -> None:
         """Plan with ``model``, the participant's tracking of the marker identified with a known
         excitation (``drivermodel.tracking``; docs/design.md §11.8), in place of the online
-        estimate; ``None`` (too few samples) keeps what there is. Its gain is planned with:
-        it is the gain on the marker, identified consistently, not the closed-loop artefact
-        that the gain on the advised acceleration is (:attr:`planned_response`)."""
+        estimate; ``None`` (too few samples) keeps what there is. Its delay and lag are
+        planned with, at gain 1 as every response is (:attr:`planned_response`): the gain on
+        the marker is recorded, and planning with it is not yet measured."""
         if model is not None and self.personal:
             self._closed_loop = model
 

@@ -70,7 +70,7 @@ class ResponseModel:
         The control step the model runs at.
     method : str
         How it was identified: ``online-output-error`` (:class:`ResponseIdentifier`, from
-        advice and applied control) or ``closed-loop-iv`` (:mod:`drivermodel.tracking`,
+        advice and applied control) or ``closed-loop-pem`` (:mod:`drivermodel.tracking`,
         from marker and speed with a known excitation; its gain is on the marker,
         relative to the nominal tracker).
     excitation : dict or None

@@ -15,7 +15,6 @@ from drivermodel.tracking import SAMPLE_S, TrackingRecord, identify_tracking
 from sim.params import VehicleParams
 from sim.vehicle import resistance_mps2
 
-
 MOVING_MPS = 2.0
 """Below this speed a participant creeps or stands rather than tracks."""
 RED_MARGIN_S = 2.0

@@ -30,6 +30,7 @@ import pygame
 
 from assist.glosa import GlosaController
 from assist.target import TargetSpeedConfig, target_speed
+from drivermodel.excitation import Multisine
 from drivermodel.kalman import AccelerationFilter, applied_control as kalman_applied_control
 from sim.backend import SCALAR
 from sim.fuel import fuel_rate_mlps, miles_per_gallon
@@ -38,7 +39,6 @@ from sim.messages import Advice, Observation, V2VMessage
 from sim.metrics import count_collisions
 from sim.vehicle import clip_control, step as vehicle_step
 from study.lab.advice_shown import AdviceShown
-from drivermodel.excitation import Multisine
 from study.lab.hud import Hud, HudState
 from study.lab.identification import TrackingLog, deciding_at_light
 from study.lab.inputs import FrameInput, InputSource, applied_control
