@@ -13,11 +13,14 @@ Sessions run ``--jobs`` at a time as ``driverloop`` subprocesses (each spawns it
 planner process), each into its own temporary folder.
 
 Per (kind, keyboard mode, advice) the table gives per condition the mean mpg, the mpg as
-a share of the perfect follower's in the same condition, the rms tracking error, the
-share of saturated steps, red-light violations, collisions and late solves (sums over
-participants), then the paired personalised - passive mpg difference with its t interval
+a share of the perfect follower's in the same condition, the rms tracking error (of the
+control), the rms speed error against the drawn marker (RMSSE) and the share of steps
+inside the drawn band, the share of saturated steps, red-light violations, collisions,
+cap bindings and late solves (sums over participants), then the paired personalised -
+passive mpg difference with its t interval
 (:func:`study.statistics.paired_difference`) and its BCa bootstrap interval, and the
-identified response model against the participants' drawn parameters.
+identified response model against the participants' drawn parameters. With the legacy
+advice among those run, each other advice's passive mpg is compared with legacy's.
 """
 
 import json
@@ -125,10 +128,13 @@ def block_records(folder: Path) -> list[dict]:
     """One record per run of a participant's session, in run order; the first is the practice block.
 
     A record holds the sidecar's numbers (``mpg``, ``rms_error_mps2``, ``red_violations``,
-    ``collisions``, ``late_solves``), ``saturated_share`` (the sidecar's, else the share of
-    the ``_beh.tsv``'s ``saturated`` steps, else NaN), ``roughness_mps2`` (mean |u(k) -
-    u(k-1)| of the advised control), the sidecar's ``response_model`` and the drawn
-    ``params`` of the participant (``input.params``), each None when absent.
+    ``collisions``, ``late_solves``, ``cap_bindings``), ``saturated_share`` (the sidecar's,
+    else the share of the ``_beh.tsv``'s ``saturated`` steps, else NaN), ``roughness_mps2``
+    (mean |u(k) - u(k-1)| of the advised control), ``rmsse_mps`` (the rms of the speed
+    against the drawn marker over the advised steps), ``in_band_share`` (the share of
+    those steps with the speed inside the drawn band; NaN without a band, as for the
+    legacy advice), the sidecar's ``response_model`` and the drawn ``params`` of the
+    participant (``input.params``), each None when absent.
     """
     runs = sorted((r for r in find_runs(Path(folder)) if r.name is not None and r.has(SIDECAR)),
                   key=lambda r: r.name.run)
@@ -138,6 +144,7 @@ def block_records(folder: Path) -> list[dict]:
         beh = pd.read_csv(run.step_log, sep="\t", na_values="n/a")
         advised = beh["advised_control_mps2"].to_numpy(dtype=float)
         steps = np.abs(np.diff(advised))
+        speed_error, inside = _marker_tracking(beh)
         saturated = sidecar.get("saturated_share")
         if saturated is None and "saturated" in beh:
             flags = beh["saturated"].dropna().to_numpy(dtype=float)
@@ -147,10 +154,25 @@ def block_records(folder: Path) -> list[dict]:
             "practice": index == 0, "mpg": _number(sidecar.get("mpg")),
             "rms_error_mps2": _number(sidecar.get("rms_error_mps2")), "saturated_share": _number(saturated),
             "red_violations": int(sidecar.get("red_violations", 0)), "collisions": int(sidecar.get("collisions", 0)),
-            "late_solves": int(sidecar.get("late_solves", 0)),
+            "late_solves": int(sidecar.get("late_solves", 0)), "cap_bindings": int(sidecar.get("cap_bindings", 0)),
             "roughness_mps2": float(np.nanmean(steps)) if np.isfinite(steps).any() else math.nan,
+            "rmsse_mps": float(np.sqrt(np.mean(speed_error ** 2))) if speed_error.size else math.nan,
+            "in_band_share": float(inside.mean()) if inside.size else math.nan,
             "response_model": sidecar.get("response_model"), "params": sidecar.get("input", {}).get("params")})
     return records
+
+
+def _marker_tracking(beh: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The speed's error against the drawn marker over the advised steps, and whether each step with a
+    band drawn had the speed inside it (both empty where the step log has no such columns)."""
+    columns = {"speed_mps", "advised_speed_mps", "advised_band_low_mps", "advised_band_high_mps"}
+    if not columns <= set(beh.columns):
+        return np.zeros(0), np.zeros(0, dtype=bool)
+    shown = beh.dropna(subset=["advised_speed_mps"])
+    banded = shown.dropna(subset=["advised_band_low_mps", "advised_band_high_mps"])
+    inside = (banded["advised_band_low_mps"] <= banded["speed_mps"]) & \
+        (banded["speed_mps"] <= banded["advised_band_high_mps"])
+    return (shown["speed_mps"] - shown["advised_speed_mps"]).to_numpy(dtype=float), inside.to_numpy(dtype=bool)
 
 
 def _number(value) -> float:
@@ -194,7 +216,8 @@ def summarise(group: dict[str, list[dict]], reference: list[dict]) -> dict:
                          "rms_error_mps2": mean("rms_error_mps2"), "saturated_share": mean("saturated_share"),
                          "red_violations": total("red_violations"), "collisions": total("collisions"),
                          "late_solves": total("late_solves"), "roughness_mps2": mean("roughness_mps2"),
-                         "n": len(rows)}
+                         "rmsse_mps": mean("rmsse_mps"), "in_band_share": mean("in_band_share"),
+                         "cap_bindings": total("cap_bindings"), "n": len(rows)}
     paired = [b for b in blocks.values() if "personalised" in b and "passive" in b]
     personal = [b["personalised"]["mpg"] for b in paired]
     passive = [b["passive"]["mpg"] for b in paired]
@@ -243,12 +266,13 @@ def table_lines(cell: Cell, table: dict, reference_label: str) -> list[str]:
     n = len(table["participants"])
     lines = [f"== {cell.title}: {n} participant(s) {table['participants'][0]}..{table['participants'][-1]}",
              f"   share = mpg / mpg of {reference_label} in the same condition, on the same lights (seed 1)",
-             f"{'condition':<14}{'mpg':>8}{'ref_mpg':>9}{'share':>7}{'rms_mps2':>10}{'saturated':>10}"
-             f"{'red':>5}{'coll':>5}{'late':>5}{'n':>4}"]
+             f"{'condition':<14}{'mpg':>8}{'ref_mpg':>9}{'share':>7}{'rms_mps2':>10}{'rmsse':>7}{'in_band':>8}"
+             f"{'saturated':>10}{'red':>5}{'coll':>5}{'capped':>7}{'late':>5}{'n':>4}"]
     for c, r in table["conditions"].items():
         lines.append(f"{c:<14}{r['mpg']:>8.2f}{r['reference_mpg']:>9.2f}{r['share_of_perfect']:>7.3f}"
-                     f"{r['rms_error_mps2']:>10.3f}{r['saturated_share']:>10.3f}{r['red_violations']:>5}"
-                     f"{r['collisions']:>5}{r['late_solves']:>5}{r['n']:>4}")
+                     f"{r['rms_error_mps2']:>10.3f}{r['rmsse_mps']:>7.2f}{r['in_band_share']:>8.3f}"
+                     f"{r['saturated_share']:>10.3f}{r['red_violations']:>5}{r['collisions']:>5}"
+                     f"{r['cap_bindings']:>7}{r['late_solves']:>5}{r['n']:>4}")
     d = table["personalised_minus_passive"]
     lines.append(f"personalised - passive (mpg, paired, n={d['t']['n']}): t 95% {estimate(d['t'])}; "
                  f"{BOOTSTRAP_METHOD} 95% {estimate(d['bca'])}")
@@ -260,6 +284,17 @@ def table_lines(cell: Cell, table: dict, reference_label: str) -> list[str]:
                    f"{r['mean_abs_error']:.3f}") if np.isfinite(drawn).any() else " (not drawn)"
         lines.append(f"response {key}: identified {spread(r['identified'])}{against} (n={len(r['identified'])})")
     return lines
+
+
+def against_legacy_line(cell: Cell, tables: dict[Cell, dict], advices) -> str | None:
+    """Each advice's passive mpg against the legacy advice's, in per cent (None without legacy)."""
+    if "legacy" not in advices or len(advices) < 2:
+        return None
+    passive = {a: tables[Cell(cell.kind, cell.keyboard_mode, a)]["conditions"]["passive"]["mpg"] for a in advices}
+    mode = f" ({cell.keyboard_mode})" if cell.keyboard_mode else ""
+    return (f"-- {cell.kind}{mode} passive mpg against legacy passive ({passive['legacy']:.2f}): "
+            + "; ".join(f"{a} {passive[a]:.2f} ({100 * (passive[a] / passive['legacy'] - 1):+.1f}%)"
+                        for a in advices if a != "legacy"))
 
 
 def comparison_line(cell: Cell, tables: dict[Cell, dict], advices) -> str | None:
@@ -327,4 +362,7 @@ def run_population(n: int, duration_s: float | None, jobs: int, kinds, keyboard_
                           for a in advices} for c in CONDITIONS}
             document["comparisons"].append({"kind": cell.kind, "keyboard_mode": cell.keyboard_mode,
                                             "share_of_perfect": shares, "line": line})
+        if cell.advice == advices[0] and (line := against_legacy_line(cell, tables, advices)):
+            print(line)
+            document["comparisons"].append({"kind": cell.kind, "keyboard_mode": cell.keyboard_mode, "line": line})
     return document

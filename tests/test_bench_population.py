@@ -7,6 +7,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import stats
 
@@ -170,3 +171,12 @@ def test_two_keyboard_participants_and_the_perfect_follower_give_a_full_table(tm
         assert 0.0 <= row["saturated_share"] <= 1.0
     assert set(table["response"]) == set(pop.RESPONSE_KEYS)
     json.dumps(pop.finite_json(document), allow_nan=False)
+
+
+def test_the_speed_error_and_the_time_inside_the_band_are_taken_over_the_steps_with_a_marker():
+    beh = pd.DataFrame({"speed_mps": [10.0, 11.0, 12.0, 13.0], "advised_speed_mps": [np.nan, 12.0, 12.0, 12.0],
+                        "advised_band_low_mps": [np.nan, 11.5, 11.0, np.nan],
+                        "advised_band_high_mps": [np.nan, 12.5, 13.0, np.nan]})
+    errors, inside = pop._marker_tracking(beh)
+    np.testing.assert_allclose(errors, [-1.0, 0.0, 1.0])  # the first step has no marker
+    assert inside.tolist() == [False, True]  # the last has a marker but no band (legacy)
