@@ -35,6 +35,11 @@ PAPER_PROFILES = ("paper-scenario-1", "paper-scenario-2")
 """The paper's chain (its Q, Eq. 8) on the bins W of each of its two scenarios."""
 
 
+WARMED_DELAY_STEPS = 4
+"""The longest delay (control steps) whose marker problems are built before a block: the
+learner's longest (``drivermodel.personal.PersonalDriverModel``'s ``max_delay_steps``, 2 s)."""
+
+
 class PlannerError(RuntimeError):
     """The planner process failed; the message is the failure's last line inside it."""
 
@@ -116,15 +121,20 @@ def warm_up(controller, observation: Observation, with_response: bool = False) -
     that plan through a driver's lag and gain (docs/design.md §11.3), which the personalised
     SMPC needs from the moment the learner's gate hands it the participant's model.
 
+    A plan of markers (``MpcConfig.marker_tracking_s``) has a problem per delay: those of
+    delays up to :data:`WARMED_DELAY_STEPS` are built too when it may plan through a response.
+
     The controller solves once (from ``observation``): use a throwaway controller, since the
     advice it gives counts as given (a delayed driver's committed controls)."""
     config = controller.config
     largest = controller.error_model.scenarios(0, controller.bins.zero_bin, config.horizon_steps).size
+    delays = range(WARMED_DELAY_STEPS + 1) if with_response and config.marker_tracking_s else (0,)
     for capacity in config.capacities:
         for solver in (config.solver, "sqp-rescue", "ipopt-backup") if config.solver == "sqp" else (config.solver,):
             for variant in (False, True) if with_response else (False,):
-                ProblemLibrary.get(controller.vehicle, controller.fuel, config, controller.step_s, capacity, solver,
-                                   with_response=variant)
+                for delay in delays:
+                    ProblemLibrary.get(controller.vehicle, controller.fuel, config, controller.step_s, capacity,
+                                       solver, with_response=variant, delay_steps=delay)
         if capacity >= largest:
             break
     controller.advise(observation)
