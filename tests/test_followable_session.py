@@ -33,7 +33,7 @@ from study.scenario import load_scenario
 PROTOCOL = ('counterbalance = "fixed"\n'
             '[practice]\nname = "practice"\ncondition = "passive"\nseed = 100\nduration_s = 20.0\n'
             '[[blocks]]\nname = "personalised"\ncondition = "personalised"\nseed = 1\nduration_s = 20.0\n')
-SESSIONS = {"keyboard": ("--synthetic", "keyboard"), "pedal": ("--synthetic", "pedal"),
+SESSIONS = {"keyboard": ("--synthetic", "keyboard", "--keyboard-mode", "ramp"), "pedal": ("--synthetic", "pedal"),
             "perfect": ("--synthetic", "perfect"), "legacy": ("--synthetic", "pedal", "--advice", "legacy")}
 NEW_COLUMNS = ("advised_band_low_mps", "advised_band_high_mps", "preview_s", "cue", "residual_mps2", "saturated",
                "driver_model")

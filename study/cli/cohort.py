@@ -12,6 +12,7 @@ from study.cli.session import check_driver_choices
 from study.errors import InputError
 from study.executor import check_reachable, checked_scheduler, checked_workers, default_workers
 from study.lab.cohort import MAX_PARTICIPANT_NUMBER, CohortPlan, participant_ids, run_cohort
+from study.lab.inputs import DEFAULT_KEYBOARD_MODE
 from study.lab.protocol import load_protocol
 from study.lab.session import error_scales
 from study.scenario import SHIPPED_SCENARIOS
@@ -44,8 +45,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--first-participant", type=int, default=1,
                    help=f"the first participant's number: they are P01, P02, ... from it, as driverloop session "
                         f"names them (default 1; the last is at most {MAX_PARTICIPANT_NUMBER})")
-    p.add_argument("--keyboard-mode", default="ramp",
-                   help="a keyboard participant's keys: ramp or lever (default ramp)")
+    p.add_argument("--keyboard-mode", default=DEFAULT_KEYBOARD_MODE,
+                   help=f"a keyboard participant's keys: lever or ramp (default {DEFAULT_KEYBOARD_MODE})")
     p.add_argument("--advice", help="how advice is shown: followable, planned or legacy (default: the protocol's advice key)")
     p.add_argument("--error-scale", action="append", default=[], metavar="CONDITION=FACTOR",
                    help="a planted effect: with --synthetic keyboard or pedal, errors FACTOR times larger, in "

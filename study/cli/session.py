@@ -10,7 +10,7 @@ from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError, shown
 from study.lab.calibration import DEFAULT_FILE, MAX_DEVICE
-from study.lab.inputs import KEYBOARD_MODES
+from study.lab.inputs import DEFAULT_KEYBOARD_MODE, KEYBOARD_MODES
 from study.lab.live import LiveSettings
 from study.lab.participants import PARTICIPANT_KINDS
 from study.lab.protocol import load_protocol
@@ -51,9 +51,10 @@ def add_parser(subparsers) -> None:
                                        "participants who see only the screen; perfect follows the advice exactly), "
                                        "human or markov:PROFILE")
     p.add_argument("--input", dest="input_kind", choices=("keyboard", "joystick"), default="keyboard")
-    p.add_argument("--keyboard-mode", default="ramp",
-                   help="the keyboard's pedals: ramp (a held key ramps the pedal, released it springs back) or lever "
-                        "(each press steps a held level); for a person and for --synthetic keyboard (default ramp)")
+    p.add_argument("--keyboard-mode", default=DEFAULT_KEYBOARD_MODE,
+                   help="the keyboard's pedals: lever (each press steps a held level) or ramp (a held key ramps the "
+                        "pedal, released it springs back); for a person and for --synthetic keyboard (default "
+                        f"{DEFAULT_KEYBOARD_MODE}, which measured best)")
     p.add_argument("--advice", help="how advice is shown: followable (the plan's speed ahead, a band, a steady cue; "
                                     "learns the participant's bins and response), planned (the marker the plan decides for a "
                                     "participant who tracks it, with the same band, cue and learning) or legacy "

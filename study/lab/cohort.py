@@ -16,6 +16,7 @@ from pathlib import Path
 
 from sim import software_version
 from study.executor import run_all
+from study.lab.inputs import DEFAULT_KEYBOARD_MODE
 from study.lab.live import LiveSettings
 from study.lab.session import SessionOptions, run_session
 from study.recording.bids import participant_label
@@ -49,7 +50,7 @@ class CohortPlan:
     protocol: Protocol
     protocol_source: str
     synthetic: str
-    keyboard_mode: str = "ramp"
+    keyboard_mode: str = DEFAULT_KEYBOARD_MODE
     error_scale: tuple[tuple[str, float], ...] = ()
     duration_s: float | None = None
 

@@ -20,6 +20,10 @@ from study.lab.calibration import DeviceCalibration
 from study.lab.display import Display
 
 KEYBOARD_MODES = ("ramp", "lever")
+DEFAULT_KEYBOARD_MODE = "lever"
+"""The keyboard's mode when none is chosen: the latched lever, which measured best (24
+synthetic keyboard participants per mode: more mpg in 7 of the 9 advice x condition cells,
+within 0.25 mpg in the other two; docs/findings.md, issue 19)."""
 
 
 @dataclass(frozen=True)

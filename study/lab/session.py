@@ -32,7 +32,7 @@ from sim import software_version
 from study.errors import InputError, Terminated, shown
 from study.lab.calibration import load_calibrations
 from study.lab.hud import Hud
-from study.lab.inputs import JoystickInput, KeyboardInput, SyntheticInput
+from study.lab.inputs import DEFAULT_KEYBOARD_MODE, JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
 from study.lab.planner import InlinePlanner, PlannerProcess
@@ -96,7 +96,7 @@ class SessionOptions:
     live: LiveSettings
     window: tuple[int, int] = (1280, 720)
     fullscreen: bool = False
-    keyboard_mode: str = "ramp"
+    keyboard_mode: str = DEFAULT_KEYBOARD_MODE
     error_scale: tuple[tuple[str, float], ...] = ()
 
 
