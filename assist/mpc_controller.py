@@ -49,7 +49,7 @@ from drivermodel.estimation import TransitionEstimator
 from sim.messages import Advice, DriverResponse, Observation, Plan
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require
-from sim.vehicle import resistance_mps2, step as vehicle_step
+from sim.vehicle import resistance_mps2, speed_after_holding_mps, step as vehicle_step
 
 MPC_CONTROLLERS = ("ideal", "passive", "smpc", "ce", "frozen", "oracle")
 MAX_CAPACITY = 256
@@ -334,8 +334,7 @@ class MpcController:
     def marker_for(self, command_mps2: float, speed_mps: float) -> float:
         """The marker whose nominal command at ``speed_mps`` is ``command_mps2`` (the inverse of
         :meth:`command_for`), >= 0."""
-        gap = self.config.marker_tracking_s * (command_mps2 - resistance_mps2(speed_mps, self.vehicle))
-        return max(speed_mps + gap, 0.0)
+        return speed_after_holding_mps(speed_mps, command_mps2, self.config.marker_tracking_s, self.vehicle)
 
     def use_driver_model(self, bins: ErrorBins, chain: MarkovChain | None = None) -> None:
         """Plan with these error bins and this chain from the next step (docs/design.md §11.2).

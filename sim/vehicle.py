@@ -9,6 +9,12 @@ def net_acceleration(speed_mps, applied_mps2, vehicle: VehicleParams):
     return applied_mps2 - vehicle.drag_per_mass * speed_mps * speed_mps - vehicle.rolling_mps2 - vehicle.grade_mps2
 
 
+def speed_after_holding_mps(speed_mps: float, control_mps2: float, horizon_s: float, vehicle: VehicleParams) -> float:
+    """The speed after holding ``control_mps2`` for ``horizon_s`` from ``speed_mps`` (one Euler step of
+    Eq. 1 over the whole horizon), >= 0."""
+    return max(speed_mps + horizon_s * (control_mps2 - resistance_mps2(speed_mps, vehicle)), 0.0)
+
+
 def resistance_mps2(speed_mps, vehicle: VehicleParams):
     """Deceleration from drag, rolling resistance and grade at this speed, in m/s^2.
 

@@ -18,8 +18,9 @@ Two ways of showing the same advice u(k):
 * ``legacy``: the marker is the speed u(k) gives after one control step (Eq. 1), held
   through the step, without a band; the cue is the applied control against u(k)
   (:func:`study.lab.cue.legacy_cue`).
-* ``planned``: the marker is the plan's own decision, the drawn speed of the step under
-  way (``assist.mpc_problem``'s marker formulation, docs/design.md §11.7), with the band
+* ``planned``: the marker is the plan's own decision, the drawn speeds of the control
+  steps, moving linearly from one to the next (``assist.mpc_problem``'s marker
+  formulation, docs/design.md §11.7), with the band
   and cue of the followable advice (:func:`study.lab.preview.planned_marker`). A capped
   advice's marker is already the plan's first (the controller lowers it), and a fallback
   without a plan draws the marker whose nominal command is u(k): the speed that holding
@@ -33,7 +34,7 @@ import numpy as np
 from drivermodel.excitation import Multisine
 from sim.messages import Plan
 from sim.params import VehicleParams
-from sim.vehicle import resistance_mps2
+from sim.vehicle import speed_after_holding_mps
 from study.lab.cue import Cue, legacy_cue
 from study.lab.preview import Preview, advice_preview, planned_marker
 
@@ -62,11 +63,6 @@ class Shown:
         if self.speed_mps is None or self.band_low_mps is None or self.band_high_mps is None:
             return None
         return Preview(self.speed_mps, self.band_low_mps, self.band_high_mps, self.preview_s)
-
-
-def one_step_speed_mps(speed_mps: float, control_mps2: float, horizon_s: float, vehicle: VehicleParams) -> float:
-    """The speed after holding ``control_mps2`` for ``horizon_s`` from ``speed_mps`` (Eq. 1), >= 0."""
-    return max(speed_mps + horizon_s * (control_mps2 - resistance_mps2(speed_mps, vehicle)), 0.0)
 
 
 def lowered_by_cap(plan: Plan, time_s: float, cut_mps2: float, step_s: float) -> Plan:
@@ -124,11 +120,11 @@ class AdviceShown:
         if control_mps2 is None:
             self.plan = self.legacy_speed_mps = None
             return Shown()
-        self.legacy_speed_mps = one_step_speed_mps(speed_mps, control_mps2, self.step_s, self.vehicle)
+        self.legacy_speed_mps = speed_after_holding_mps(speed_mps, control_mps2, self.step_s, self.vehicle)
         if plan is not None and cap_cut_mps2 > 0 and self.mode == "followable":
             plan = lowered_by_cap(plan, time_s, cap_cut_mps2, self.step_s)
         if plan is None:
-            ahead = one_step_speed_mps(speed_mps, control_mps2, self.preview_s, self.vehicle)
+            ahead = speed_after_holding_mps(speed_mps, control_mps2, self.preview_s, self.vehicle)
             plan = Plan(np.array([time_s, time_s + self.preview_s]), np.zeros(2), np.array([speed_mps, ahead]),
                         np.array([control_mps2]), advised_speeds_mps=np.array([ahead, ahead])
                         if self.mode == "planned" else None)

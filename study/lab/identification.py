@@ -52,12 +52,15 @@ class TrackingLog:
         self.step_s = self.every * frame_s
         self.rows: list[tuple[float, float, float, float, float]] = []
 
-    def frame(self, frame: int, marker_mps: float | None, speed_mps: float, applied_mps2: float,
-              deciding: bool) -> None:
-        """One frame: kept every ``every``-th, while a marker is drawn. ``deciding``: the participant
-        decides on the light ahead (:func:`deciding_at_light`), and the sample is not fitted."""
+    def frame(self, frame: int, marker_mps: float | None, speed_mps: float, applied_mps2: float, spat,
+              position_m: float) -> None:
+        """One frame: kept every ``every``-th, while a marker is drawn. ``spat`` is the next light's
+        (``None`` without one): a sample where the participant decides on it
+        (:func:`deciding_at_light`) is kept but not fitted."""
         if frame % self.every or marker_mps is None:
             return
+        deciding = spat is not None and deciding_at_light(str(spat.phase), spat.time_to_change_s,
+                                                          spat.stop_line_m - position_m, speed_mps)
         net = applied_mps2 - resistance_mps2(speed_mps, self.vehicle)
         self.rows.append((marker_mps, speed_mps, net, speed_mps >= MOVING_MPS and not deciding))
 

@@ -40,7 +40,7 @@ from sim.metrics import count_collisions
 from sim.vehicle import clip_control, step as vehicle_step
 from study.lab.advice_shown import AdviceShown
 from study.lab.hud import Hud, HudState
-from study.lab.identification import TrackingLog, deciding_at_light
+from study.lab.identification import TrackingLog
 from study.lab.inputs import FrameInput, InputSource, applied_control
 from study.lab.learning import BlockLearning
 from study.lab.planner import InlinePlanner, PlannerProcess, PlannerSpec
@@ -438,9 +438,7 @@ class BlockDrive:
             mpg=miles_per_gallon(travelled, self.fuel_ml) if travelled > 20 else None,
             notifications=[tuple(n) for n in self.notifications], show_help=self.help_on, paused=self.paused)
         if self.tracking is not None and self.step_state is not None:
-            deciding = spat is not None and deciding_at_light(str(spat.phase), spat.time_to_change_s,
-                                                              spat.stop_line_m - self.s, self.v)
-            self.tracking.frame(self.frame, shown.speed_mps, self.v, self.uf, deciding)
+            self.tracking.frame(self.frame, shown.speed_mps, self.v, self.uf, spat, self.s)
         if not self.settings.render:
             self.display = state.display()
             return
