@@ -133,7 +133,9 @@ def block_records(folder: Path) -> list[dict]:
     (mean |u(k) - u(k-1)| of the advised control), ``rmsse_mps`` (the rms of the speed
     against the drawn marker over the advised steps), ``in_band_share`` (the share of
     those steps with the speed inside the drawn band; NaN without a band, as for the
-    legacy advice), the sidecar's ``response_model`` and the drawn ``params`` of the
+    legacy advice), ``personal_share`` (the share of advised steps the participant's own
+    model planned, the step log's ``driver_model``), the sidecar's ``fuel_count``
+    (docs/design.md §11.9) and ``response_model`` and the drawn ``params`` of the
     participant (``input.params``), each None when absent.
     """
     runs = sorted((r for r in find_runs(Path(folder)) if r.name is not None and r.has(SIDECAR)),
@@ -158,8 +160,15 @@ def block_records(folder: Path) -> list[dict]:
             "roughness_mps2": float(np.nanmean(steps)) if np.isfinite(steps).any() else math.nan,
             "rmsse_mps": float(np.sqrt(np.mean(speed_error ** 2))) if speed_error.size else math.nan,
             "in_band_share": float(inside.mean()) if inside.size else math.nan,
+            "personal_share": _personal_share(beh), "fuel_count": sidecar.get("fuel_count"),
             "response_model": sidecar.get("response_model"), "params": sidecar.get("input", {}).get("params")})
     return records
+
+
+def _personal_share(beh: pd.DataFrame) -> float:
+    """The share of the advised steps that the participant's own model planned (NaN without the column)."""
+    models = beh["driver_model"].dropna() if "driver_model" in beh else pd.Series(dtype=object)
+    return float((models == "personal").mean()) if models.size else math.nan
 
 
 def _marker_tracking(beh: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -224,7 +233,26 @@ def summarise(group: dict[str, list[dict]], reference: list[dict]) -> dict:
     difference = {"t": asdict(paired_difference(personal, passive)), "bca": asdict(bootstrap_paired_difference(personal,
                                                                                                           passive))}
     return {"participants": list(blocks), "conditions": conditions, "personalised_minus_passive": difference,
-            "response": response_comparison(group)}
+            "response": response_comparison(group),
+            "fuel_count": fuel_count_summary([b["personalised"] for b in blocks.values() if "personalised" in b])}
+
+
+def fuel_count_summary(blocks: list[dict]) -> dict | None:
+    """The gate's fuel counts over personalised blocks: how many were counted and won, how many
+    were lost undriven (no usable tracking), the mean predicted mpg under each model over
+    those driven, the mean mpg the blocks made, and the mean share of their steps the
+    personal model planned (None where no block was counted)."""
+    counted = [b for b in blocks if b.get("fuel_count")]
+    if not counted:
+        return None
+    driven = [b for b in counted if b["fuel_count"]["personal_mpg"]]
+    mean = lambda values: float(np.mean(values)) if len(values) else math.nan
+    return {"counted": len(counted), "won": sum(bool(b["fuel_count"]["passed"]) for b in counted),
+            "undriven": len(counted) - len(driven),
+            "predicted_personal_mpg": mean([mean(b["fuel_count"]["personal_mpg"]) for b in driven]),
+            "predicted_population_mpg": mean([mean(b["fuel_count"]["population_mpg"]) for b in driven]),
+            "realised_mpg": mean([b["mpg"] for b in counted]),
+            "personal_share": mean([b["personal_share"] for b in counted])}
 
 
 def response_comparison(group: dict[str, list[dict]]) -> dict:
@@ -276,6 +304,13 @@ def table_lines(cell: Cell, table: dict, reference_label: str) -> list[str]:
     d = table["personalised_minus_passive"]
     lines.append(f"personalised - passive (mpg, paired, n={d['t']['n']}): t 95% {estimate(d['t'])}; "
                  f"{BOOTSTRAP_METHOD} 95% {estimate(d['bca'])}")
+    count = table.get("fuel_count")
+    if count:
+        lines.append(f"fuel count (personalised blocks): won {count['won']} of {count['counted']} "
+                     f"({count['undriven']} lost undriven: no usable tracking); predicted "
+                     f"{count['predicted_personal_mpg']:.2f} mpg personal vs {count['predicted_population_mpg']:.2f} "
+                     f"population, made {count['realised_mpg']:.2f}; the personal model planned "
+                     f"{count['personal_share']:.1%} of the steps")
     if cell.advice == "legacy":
         return lines + ["response model: none (the legacy advice plans with u^f = u + omega, docs/design.md §11.3)"]
     for key, r in table["response"].items():

@@ -14,7 +14,8 @@ from the paper's prior, and prints each block's mpg and the max-row total variat
 the online estimate Q-hat against the driver's true chain (with the legacy advice: the
 paper's bins, on which that chain is defined). ``frames`` runs that protocol in real time,
 with the default protocol's planner settings it lacks added (the advice-change and
-time-gap terms), a synthetic keyboard participant at the HUD and the followable advice, its block
+time-gap terms) and its fuel count (``fuel_count_s``, before the personalised block), a
+synthetic keyboard participant at the HUD and the followable advice, its block
 durations scaled to ``--duration`` seconds in all (600: as written), and prints the
 frame-interval percentiles, dropped frames and late solves (the target: p99 <= 20 ms,
 no late solve). ``population`` is bench/population.py (docs/design.md §11.6).
@@ -98,10 +99,12 @@ def toml_value(value) -> str:
     return "[" + ", ".join(toml_value(v) for v in value) + "]"
 
 
-def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float | None = None) -> Path:
-    """A copy of protocol ``source`` at ``target``, with ``extra_settings`` after its planner settings
-    and, given ``total_s``, every block's duration scaled so that the whole session lasts that long."""
-    data = tomllib.loads(Path(source).read_text())
+def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float | None = None,
+                  keys: dict | None = None) -> Path:
+    """A copy of protocol ``source`` at ``target``, with ``extra_settings`` after its planner settings,
+    the top-level ``keys`` set and, given ``total_s``, every block's duration scaled so that the whole
+    session lasts that long."""
+    data = {**tomllib.loads(Path(source).read_text()), **(keys or {})}
     data["planner_settings"] = [*load_protocol(str(source)).planner_settings, *extra_settings]
     blocks = [data.setdefault("practice", {}), *data.get("blocks", [])]
     if total_s is not None:
@@ -119,13 +122,16 @@ def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float 
 
 def frames(duration_s: float, advice: str = "followable") -> None:
     with tempfile.TemporaryDirectory() as out:
-        lab = load_protocol("default").planner_settings  # the lab's planner: its advice-change and time-gap terms
-        added = tuple(x for x in lab if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
-        protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s)
+        default = load_protocol("default")  # the lab's planner (its advice-change and time-gap terms) and fuel count
+        added = tuple(x for x in default.planner_settings
+                      if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
+        protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s,
+                                 keys={"fuel_count_s": default.fuel_count_s})
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     advice, "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
-              f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)}")
+              f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)};"
+              f" its fuel count, fuel_count_s = {default.fuel_count_s:g}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):

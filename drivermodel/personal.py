@@ -7,7 +7,10 @@ models the residual left by it. At the end of the practice block it fits the per
 bins to those residuals (:mod:`drivermodel.personal_bins`), carries the population's
 chain onto them as the prior, and counts the practice's transitions. From then on a gate
 (:mod:`drivermodel.gate`) compares the two models' prequential predictions of the applied
-control and hands the controller the personal model only while it predicts better.
+control and hands the controller the personal model only while it predicts better, and
+only in a block whose fuel count it won (the closed-loop mpg the participant's own
+tracking of the marker predicts under each model, ``study.lab.fuel_count``;
+:meth:`count_fuel`): the gate's two counts (docs/design.md §11.9).
 
 ``personal=False`` is the "legacy" advice's model, today's behaviour: population bins,
 error = applied - advised, no response and no gate; the chain is still estimated online.
@@ -117,8 +120,10 @@ class PersonalDriverModel:
         self._bins = population_bins
         self._identifier = ResponseIdentifier(step_s, max_delay_steps)
         self._closed_loop: ResponseModel | None = None
+        self._tracking: ResponseModel | None = None
         self._predictor = ResponsePredictor(max_delay_steps)
         self._gate = gate if gate is not None else PersonalisationGate()
+        self._fuel_won: bool | None = None
         self._practice: list[tuple[list, list]] = [([], [])]
         self._in_practice = self.personal
         self._previous_error_bin: int | None = None
@@ -223,8 +228,13 @@ class PersonalDriverModel:
         """
         if not self.personal:
             return PlanningModel(self._population_bins, self._population.transition, None, self._last_residual)
-        if self._gate.active != PERSONAL:
+        if self.active != PERSONAL:
             return None
+        return self.personal_model()
+
+    def personal_model(self) -> PlanningModel:
+        """The participant's own model as it stands, whatever the gate says (what the fuel count
+        drives with; :meth:`planning` hands it to the controller once both counts say so)."""
         lagged = self._predictor.lagged_mps2
         return PlanningModel(self._bins, self._residual.transition,
                              self.planned_response.response(0.0 if lagged is None else lagged), self._last_residual)
@@ -275,17 +285,39 @@ class PersonalDriverModel:
         planned with, at gain 1 as every response is (:attr:`planned_response`): the gain on
         the marker is recorded, and planning with it is not yet measured."""
         if model is not None and self.personal:
-            self._closed_loop = model
+            self._closed_loop = self._tracking = model
+
+    def identified_tracking(self, model: ResponseModel | None) -> None:
+        """Keep ``model``, the participant's tracking of the marker identified in closed loop, for the
+        gate's fuel count (:attr:`tracking_model`) without planning through it (the followable
+        advice plans through the response to the advised acceleration); ``None`` keeps what there is."""
+        if model is not None and self.personal:
+            self._tracking = model
+
+    @property
+    def tracking_model(self) -> ResponseModel | None:
+        """The participant's tracking of the drawn marker, identified in closed loop (None before any)."""
+        return self._tracking
 
     @property
     def last_residual_mps2(self) -> float | None:
         """The last step's residual (error in legacy mode); None at a run's start."""
         return self._last_residual
 
+    def count_fuel(self, won: bool | None) -> None:
+        """The fuel count of the block about to start (docs/design.md §11.9): ``True`` if
+        planning through the personal model was predicted more mpg in closed loop than the
+        population's, ``False`` if not (the population's plans the block, whatever the
+        held-out count says), ``None`` when not counted (the held-out count alone decides)."""
+        self._fuel_won = won
+
     @property
     def active(self) -> str:
-        """``"population"`` or ``"personal"``: the model the gate chose."""
-        return self._gate.active if self.personal else POPULATION
+        """``"population"`` or ``"personal"``: the model the gate chose, personal only while it
+        wins both counts (held-out prediction, and the block's fuel count when counted)."""
+        if not self.personal or self._gate.active != PERSONAL or self._fuel_won is False:
+            return POPULATION
+        return PERSONAL
 
     @property
     def events(self) -> list[dict]:

@@ -75,6 +75,10 @@ class ResponseModel:
         relative to the nominal tracker).
     excitation : dict or None
         The excitation it was identified with (``Multisine.describe()``), if any.
+    noise_mps2, noise_pole : float
+        In closed loop, the participant's own noise n on the net acceleration (its
+        stationary standard deviation, m/s^2) and its AR(1) pole c (``drivermodel.tracking``);
+        0 when not identified.
     """
 
     delay_s: float
@@ -87,6 +91,8 @@ class ResponseModel:
     step_s: float
     method: str = "online-output-error"
     excitation: dict | None = None
+    noise_mps2: float = 0.0
+    noise_pole: float = 0.0
 
     def __post_init__(self):
         require(self.step_s > 0, "step_s", "a number > 0", self.step_s)
@@ -112,7 +118,8 @@ class ResponseModel:
         return {"delay_s": round(self.delay_s, 3), "lag_s": round(self.lag_s, 3), "gain": round(self.gain, 3),
                 "delay_sd_s": round(self.delay_sd_s, 3), "lag_sd_s": round(self.lag_sd_s, 3),
                 "gain_sd": round(self.gain_sd, 3), "samples": int(self.samples), "method": self.method,
-                "excitation": self.excitation}
+                "excitation": self.excitation, "noise_mps2": round(self.noise_mps2, 4),
+                "noise_pole": round(self.noise_pole, 4)}
 
     @classmethod
     def identity(cls, step_s: float, samples: int = 0) -> "ResponseModel":

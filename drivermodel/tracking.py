@@ -127,10 +127,12 @@ def identify_tracking(record: TrackingRecord, control_step_s: float, preview_s: 
     Returns
     -------
     ResponseModel or None
-        ``method`` ``"closed-loop-pem"``; ``None`` with fewer than :data:`MIN_SAMPLES`
-        tracking samples. The lag's and delay's standard deviations are the spread of the
-        held-out scores' Gaussian likelihood weights over the grid (about the chosen
-        delay and, at it, over the lags); the gain's is the least-squares one.
+        ``method`` ``"closed-loop-pem"``, with the noise model's pole and stationary
+        standard deviation (from the held-out innovations); ``None`` with fewer than
+        :data:`MIN_SAMPLES` tracking samples. The lag's and delay's standard deviations
+        are the spread of the held-out scores' Gaussian likelihood weights over the grid
+        (about the chosen delay and, at it, over the lags); the gain's is the
+        least-squares one.
     """
     h = record.step_s
     a = np.asarray(record.net_mps2, dtype=float)
@@ -158,8 +160,10 @@ def identify_tracking(record: TrackingRecord, control_step_s: float, preview_s: 
     at_delay = delays == best.delay
     lag_sd = math.sqrt(float(weights[at_delay] @ (lags[at_delay] - best.lag_s) ** 2 / weights[at_delay].sum()))
     gain = float(np.clip(best.gain_per_s * preview_s, *GAIN_RANGE))
+    noise_sd = math.sqrt(best.held_out_mse / (1.0 - best.noise_pole ** 2))  # n's stationary sd, from w's
     return ResponseModel(best.delay * h, best.lag_s, gain, delay_sd, lag_sd, best.gain_sd * preview_s,
-                         int(tracking.sum()), control_step_s, method="closed-loop-pem", excitation=excitation)
+                         int(tracking.sum()), control_step_s, method="closed-loop-pem", excitation=excitation,
+                         noise_mps2=noise_sd, noise_pole=best.noise_pole)
 
 
 def _fit(a: np.ndarray, seen: np.ndarray, usable: np.ndarray, split: int, d: int, lag_s: float,

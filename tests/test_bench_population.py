@@ -180,3 +180,23 @@ def test_the_speed_error_and_the_time_inside_the_band_are_taken_over_the_steps_w
     errors, inside = pop._marker_tracking(beh)
     np.testing.assert_allclose(errors, [-1.0, 0.0, 1.0])  # the first step has no marker
     assert inside.tolist() == [False, True]  # the last has a marker but no band (legacy)
+
+
+def test_the_fuel_count_line_counts_the_won_blocks_and_averages_what_each_model_predicted():
+    blocks = [{"mpg": 40.0, "personal_share": 0.5,
+               "fuel_count": {"personal_mpg": [44.0, 46.0], "population_mpg": [40.0, 42.0], "passed": True}},
+              {"mpg": 30.0, "personal_share": 0.0,
+               "fuel_count": {"personal_mpg": [30.0, 30.0], "population_mpg": [36.0, 38.0], "passed": False}},
+              {"mpg": 20.0, "personal_share": 0.0,
+               "fuel_count": {"personal_mpg": [], "population_mpg": [], "passed": False}},  # lost undriven
+              {"mpg": 99.0, "personal_share": 1.0, "fuel_count": None}]  # not counted: left out
+    summary = pop.fuel_count_summary(blocks)
+    assert summary == {"counted": 3, "won": 1, "undriven": 1, "predicted_personal_mpg": 37.5,
+                       "predicted_population_mpg": 39.0, "realised_mpg": 30.0, "personal_share": 0.5 / 3}
+    assert pop.fuel_count_summary(blocks[3:]) is None
+
+
+def test_the_personal_share_is_the_share_of_advised_steps_the_participants_model_planned():
+    beh = pd.DataFrame({"driver_model": ["population", "personal", None, "personal"]})
+    assert pop._personal_share(beh) == pytest.approx(2 / 3)
+    assert math.isnan(pop._personal_share(pd.DataFrame({"speed_mps": [1.0]})))

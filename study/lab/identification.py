@@ -40,13 +40,13 @@ class TrackingLog:
 
     Parameters
     ----------
-    excitation : Multisine
-        The signal in the block's marker.
+    excitation : Multisine or None
+        The signal in the block's marker (None: none, as in the followable advice's practice).
     frame_s : float
     vehicle : VehicleParams
     """
 
-    def __init__(self, excitation: Multisine, frame_s: float, vehicle: VehicleParams):
+    def __init__(self, excitation: Multisine | None, frame_s: float, vehicle: VehicleParams):
         self.excitation, self.vehicle = excitation, vehicle
         self.every = max(int(round(SAMPLE_S / frame_s)), 1)
         self.step_s = self.every * frame_s
@@ -70,4 +70,5 @@ class TrackingLog:
             return None
         columns = np.array(self.rows).T
         record = TrackingRecord(self.step_s, *columns[:3], tracking=columns[3].astype(bool))
-        return identify_tracking(record, control_step_s, preview_s, excitation=self.excitation.describe())
+        return identify_tracking(record, control_step_s, preview_s,
+                                 excitation=None if self.excitation is None else self.excitation.describe())

@@ -37,6 +37,7 @@ class BlockLearning:
         self.switches: list[dict] = []
         self.given: list[float] = []  # the advice of each step of the block, in order
         self.last_error_mps2: float | None = None
+        self.fuel_count: dict | None = None  # the block's fuel count (study.lab.fuel_count), if counted
 
     def close_step(self, time_s: float, step: int, advised_mps2: float, applied_mps2: float) -> StepReading:
         """Give the learner a closed step; a gate switch is logged as a ``personal_model`` event."""
@@ -78,10 +79,15 @@ class BlockLearning:
             response = DriverResponse(response.delay_steps, a, response.gain, a * before + (1.0 - a) * acted_on)
         return model, response, model.last_residual_mps2
 
-    def identified_in_closed_loop(self, model) -> None:
-        """The block's tracking, identified with its excitation (``None``: too few samples), for the
-        learner to plan with (:meth:`PersonalDriverModel.identified_in_closed_loop`)."""
-        self.learner.identified_in_closed_loop(model)
+    def identified_tracking(self, model, plan_with: bool) -> None:
+        """The block's tracking of the marker, identified in closed loop (``None``: too few samples): for
+        the learner to plan with (``plan_with``, the planned advice:
+        :meth:`PersonalDriverModel.identified_in_closed_loop`), or for the gate's fuel count alone
+        (:meth:`PersonalDriverModel.identified_tracking`)."""
+        if plan_with:
+            self.learner.identified_in_closed_loop(model)
+        else:
+            self.learner.identified_tracking(model)
 
     def sidecar(self) -> dict:
         """The block's learning for its sidecar (docs/design.md §11.2-§11.4)."""
@@ -89,10 +95,12 @@ class BlockLearning:
         saturated = [r.saturated for r in self.readings]
         return {"response_model": learner.response_model.to_json(),
                 "planned_response": learner.planned_response.to_json() if learner.personal else None,
+                "tracking_model": None if learner.tracking_model is None else learner.tracking_model.to_json(),
                 "bins_source": learner.bins_source,
                 "bins_mps2": learner.bins.values_mps2.tolist(),
                 "saturated_share": float(np.mean(saturated)) if saturated else None,
-                "driver_model_at_end": learner.active, "personal_model_events": list(self.switches)}
+                "driver_model_at_end": learner.active, "personal_model_events": list(self.switches),
+                "fuel_count": self.fuel_count}
 
     def bins_seen(self) -> np.ndarray:
         """The bins of the block's steps, in the learner's bins in use (residuals; errors in legacy)."""

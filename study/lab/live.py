@@ -28,20 +28,21 @@ from pathlib import Path
 import numpy as np
 import pygame
 
-from assist.glosa import GlosaController
 from assist.target import TargetSpeedConfig, target_speed
 from drivermodel.excitation import Multisine
 from drivermodel.kalman import AccelerationFilter, applied_control as kalman_applied_control
 from sim.backend import SCALAR
 from sim.fuel import fuel_rate_mlps, miles_per_gallon
 from sim.lights import Road
-from sim.messages import Advice, Observation, V2VMessage
+from sim.messages import Advice, Observation
 from sim.metrics import count_collisions
 from sim.vehicle import clip_control, step as vehicle_step
 from study.lab.advice_shown import AdviceShown
+from study.lab.fuel_count import CountSetting, count_fuel
 from study.lab.hud import Hud, HudState
 from study.lab.identification import TrackingLog
 from study.lab.inputs import FrameInput, InputSource, applied_control
+from study.lab.lead import LeadCar
 from study.lab.learning import BlockLearning
 from study.lab.planner import InlinePlanner, PlannerProcess, PlannerSpec
 from study.recording.protocol import Block
@@ -86,6 +87,10 @@ class LiveSettings:
         docs/design.md §11.8) ...
     excitation_in_blocks : bool
         ... in the practice only, or in every block.
+    fuel_count_s : float
+        Before a personalised block, how much of it the participant, as their own tracking
+        of the marker predicts them, drives under each model, for the gate's fuel count
+        (docs/design.md §11.9; at most the block; 0: the held-out count alone decides).
     planner_process : bool
         Solve in a planner process of its own, so that no solve stalls a frame (a person's
         session, or one paced in real time); otherwise in the session's process
@@ -108,6 +113,7 @@ class LiveSettings:
     planner_process: bool = True
     excitation_mps: float = 0.0
     excitation_in_blocks: bool = False
+    fuel_count_s: float = 0.0
 
     @classmethod
     def for_protocol(cls, protocol, **choices) -> "LiveSettings":
@@ -115,7 +121,8 @@ class LiveSettings:
         advice and preview, with ``choices`` (the other fields) given."""
         return cls(population_profile=protocol.population_profile, planner_settings=protocol.planner_settings,
                    advice=protocol.advice, preview_s=protocol.preview_s, excitation_mps=protocol.excitation_mps,
-                   excitation_in_blocks=protocol.excitation_in_blocks, **choices)
+                   excitation_in_blocks=protocol.excitation_in_blocks, fuel_count_s=protocol.fuel_count_s,
+                   **choices)
 
     @property
     def plan_settings(self) -> tuple[str, ...]:
@@ -182,13 +189,14 @@ class BlockDrive:
         The session's practice block: the planned advice's marker carries the protocol's
         excitation (in every block with ``excitation_in_blocks``), and a block that does
         not plan through the participant's model identifies their tracking from it
-        (:mod:`study.lab.identification`).
+        (:mod:`study.lab.identification`). The followable advice's practice identifies it
+        too, without an excitation, for the gate's fuel count (docs/design.md §11.9).
     """
 
     def __init__(self, block: Block, scenario, source: InputSource, hud: Hud, recorder: RunRecorder, learner,
                  settings: LiveSettings, lead_gap_m: float, practice: bool = False):
         self.block, self.scenario, self.source, self.hud, self.recorder = block, scenario, source, hud, recorder
-        self.settings = settings
+        self.settings, self.lead_gap_m = settings, lead_gap_m
         self.learning = BlockLearning(learner, recorder, block.condition == "personalised")
         world = scenario.world
         self.vp, self.fp, self.step_s = world.vehicle, world.fuel, world.step_s
@@ -197,10 +205,7 @@ class BlockDrive:
         self.road = Road(world.road, block.seed, world.fleet.initial_positions_m[0] + 40.0 * block.duration_s + 2e3)
         self.target_config: TargetSpeedConfig = scenario.controller.target
         self.s, self.v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
-        self.lead = None
-        if lead_gap_m > 0:
-            self.lead = {"s": self.s + lead_gap_m + world.vehicle.length_m, "v": self.v, "u": 0.0,
-                         "controller": GlosaController(world.vehicle, scenario.controller.glosa, self.target_config)}
+        self.lead = LeadCar(scenario, self.s, self.v, lead_gap_m) if lead_gap_m > 0 else None
         self.advising = block.condition != "none"
         self.planner = None
         self.kalman = AccelerationFilter(self.frame_s, max(settings.speed_noise_mps, 1e-3), initial_speed_mps=self.v) \
@@ -210,7 +215,8 @@ class BlockDrive:
             (practice or settings.excitation_in_blocks)
         excitation = Multisine(settings.excitation_mps, seed=block.seed) if excited else None
         self.shown = AdviceShown(settings.advice, settings.preview_s, self.vp, self.step_s, excitation)
-        self.tracking = TrackingLog(excitation, self.frame_s, self.vp) if excited else None
+        logged = excited or (practice and self.advising and settings.advice == "followable")
+        self.tracking = TrackingLog(excitation, self.frame_s, self.vp) if logged else None
 
     # -- planner -----------------------------------------------------------------------
     def prepare(self, planner: PlannerProcess | InlinePlanner) -> None:
@@ -218,17 +224,32 @@ class BlockDrive:
         if not self.advising:
             return
         self.planner = planner
+        personalising = self.learning.personalised and self.learning.learner.personal
         spec = PlannerSpec(self.block.scenario, self.block.condition, self.settings.population_profile,
-                           self.block.seed, self.settings.plan_settings,
-                           driver_response=self.learning.personalised and self.learning.learner.personal)
+                           self.block.seed, self.settings.plan_settings, driver_response=personalising)
+        if personalising and self.settings.fuel_count_s > 0:
+            self._count_fuel(spec)
         model, response, _ = self.learning.request()
         planner.configure(spec, self._observation(0, 0.0, self.s, self.v, None, response), model=model,
                           warm=self.settings.warm_up)
 
+    def _count_fuel(self, spec: PlannerSpec) -> None:
+        """The gate's fuel count for this block (:mod:`study.lab.fuel_count`), told to the learner and recorded."""
+        learner = self.learning.learner
+        setting = CountSetting(spec, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
+                               min(self.settings.fuel_count_s, self.block.duration_s))
+        count = count_fuel(setting, learner.personal_model(), learner.planned_response, learner.tracking_model)
+        learner.count_fuel(count.passed)
+        self.learning.fuel_count = count.to_json()
+        self.recorder.event(0.0, "fuel_count", f"lost: {count.reason}" if count.reason else
+                            f"{'won' if count.passed else 'lost'}: personal {np.mean(count.personal_mpg):.2f} mpg "
+                            f"against population {np.mean(count.population_mpg):.2f} predicted over "
+                            f"{count.duration_s:g} s")
+
     def _observation(self, step: int, t: float, s: float, v: float, last_error: float | None,
                      response=None) -> Observation:
         light = self.road.next_light(s)
-        lead = None if self.lead is None else V2VMessage(0, t, self.lead["s"], self.lead["v"])
+        lead = None if self.lead is None else self.lead.message(t)
         return Observation(vehicle=1, step=step, time_s=t, step_s=self.step_s, position_m=s, speed_mps=v,
                            spat=light.spat(t) if light is not None else None, predecessor=lead,
                            last_error_mps2=last_error, response=response)
@@ -280,7 +301,8 @@ class BlockDrive:
         if self.planner is not None:
             self.planner.finish_block()
         if self.tracking is not None and not self.learning.personalised:
-            self.learning.identified_in_closed_loop(self.tracking.identify(self.step_s, self.settings.preview_s))
+            self.learning.identified_tracking(self.tracking.identify(self.step_s, self.settings.preview_s),
+                                              plan_with=self.settings.advice == "planned")
         if self.cap_bindings:
             rec.event(self.t, "cap_bindings", f"the safety cap lowered the plan's advice on {self.cap_bindings} "
                                               "step(s)")
@@ -360,14 +382,14 @@ class BlockDrive:
             "advised_speed_mps": shown.speed_mps, "advised_band_low_mps": shown.band_low_mps,
             "advised_band_high_mps": shown.band_high_mps, "preview_s": shown.preview_s,
             "driver_model": self.learning.learner.active if self.advising else None, **light_info,
-            "gap_m": None if self.lead is None else self.lead["s"] - self.s - self.vp.length_m,
+            "gap_m": None if self.lead is None else self.lead.gap_m(self.s),
             "solve_ms": None if late or self.advice is None else self.advice.solve_ms, "late_solve": late,
             "excitation_mps": self.shown.excitation_at(self.t),
             "cap_bound": cap_bound if self.advising else None}
         if self.advising and not self.planner.pending:
             self._request(self.step + 1, self.t + self.step_s, u)
         if self.lead is not None:
-            self._advise_lead()
+            self.lead.advise(self.road, self.step, self.t, self.step_s)
         self.step_applied = self.step_fuel = 0.0
 
     def _take_plan(self, advice: Advice) -> None:
@@ -406,9 +428,8 @@ class BlockDrive:
                 self.violations += 1
                 self.recorder.event(self.t, "red_violation", f"light {light.index}")
         if self.lead is not None:
-            lead = self.lead
-            lead["s"], lead["v"] = vehicle_step(lead["s"], lead["v"], lead["u"], self.frame_s, self.vp, SCALAR)
-            self.gaps.append(lead["s"] - self.s - self.vp.length_m)
+            self.lead.move(self.frame_s)
+            self.gaps.append(self.lead.gap_m(self.s))
         self.t += self.frame_s
         self.step_frames = (self.step_frames + 1) % self.frames_per_step
         if self.step_frames == 0:
@@ -432,7 +453,7 @@ class BlockDrive:
             advised_band_low_mps=shown.band_low_mps, advised_band_high_mps=shown.band_high_mps,
             preview_s=shown.preview_s, cue=cue,
             throttle=self.pedals.throttle if self.pedals else 0.0, brake=self.pedals.brake if self.pedals else 0.0,
-            position_m=self.s, lead_position_m=self.lead["s"] if self.lead else None,
+            position_m=self.s, lead_position_m=self.lead.position_m if self.lead else None,
             light_position_m=spat.stop_line_m if spat else None, light_phase=str(spat.phase) if spat else "none",
             light_countdown_s=spat.time_to_change_s if spat else None,
             mpg=miles_per_gallon(travelled, self.fuel_ml) if travelled > 20 else None,
@@ -461,15 +482,6 @@ class BlockDrive:
                            self.vp.v_max_mps, self.target_config)
         return aim.speed_mps, {"next_light": light.index, "light_phase": str(spat.phase),
                                "light_countdown_s": spat.time_to_change_s}
-
-    def _advise_lead(self) -> None:
-        """The simulated car ahead follows GLOSA exactly."""
-        lead = self.lead
-        light = self.road.next_light(lead["s"])
-        obs = Observation(vehicle=0, step=self.step, time_s=self.t, step_s=self.step_s, position_m=lead["s"],
-                          speed_mps=lead["v"], spat=light.spat(self.t) if light else None, predecessor=None,
-                          last_error_mps2=None)
-        lead["u"] = lead["controller"].advise(obs).control_mps2
 
     def _screenshot(self, name: str) -> None:
         self.settings.screenshot_dir.mkdir(parents=True, exist_ok=True)

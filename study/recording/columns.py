@@ -19,7 +19,7 @@ step's first frame. ``error_mps2`` is u^f - u against the step's advice u(k);
 ``residual_mps2`` the residual against the driver's identified response (the error for
 legacy advice) and ``error_bin`` its bin in the learner's bins then in use; ``saturated``
 whether it lies outside them; ``driver_model`` the model (``population`` or ``personal``)
-the learner's gate had chosen when the step began (docs/design.md §11.2-§11.5); ``cap_bound``
+planning when the step began (both gate counts, docs/design.md §11.2-§11.5, §11.9); ``cap_bound``
 whether the safety cap lowered the plan's advice u(k) (docs/design.md §8); ``excitation_mps``
 the known signal in the marker at the step's start (0 where none, docs/design.md §11.8)."""
 BEH_COLUMN_DESCRIPTIONS = {
@@ -60,7 +60,8 @@ BEH_COLUMN_DESCRIPTIONS = {
                                      "(the error for legacy advice)", "Units": "m/s^2"},
     "saturated": {"Description": "whether the residual lies outside the learner's bins",
                   "Levels": {"0": "inside", "1": "outside"}},
-    "driver_model": {"Description": "the model the learner's gate had chosen when the step began",
+    "driver_model": {"Description": "the model planning when the step began (personal only while both of the "
+                                    "gate's counts hold: held-out prediction and the block's fuel count)",
                      "Levels": {"population": "the population's model", "personal": "the participant's own"}},
     "cap_bound": {"Description": "whether the safety cap on the car ahead lowered the plan's advice (n/a without "
                                  "advice)", "Levels": {"0": "the plan's advice", "1": "lowered by the cap"}},
@@ -82,7 +83,8 @@ EVENT_COLUMN_DESCRIPTIONS = {
         "late_solve": "the step's advice came late", "red_violation": "the car crossed a red light",
         "personal_model": "the learner's gate switched model", "quit": "the block was ended early",
         "aborted": "the run was closed by driverloop recover after a crash",
-        "cap_bindings": "the block ended with steps whose advice the safety cap lowered (detail: how many)"}},
+        "cap_bindings": "the block ended with steps whose advice the safety cap lowered (detail: how many)",
+        "fuel_count": "before a personalised block, the gate's fuel count: won or lost, both models' predicted mpg"}},
     "detail": {"Description": "what the event concerns, in words"},
 }
 """The events' column descriptions (``task-ecodrive_events.json`` at the root)."""

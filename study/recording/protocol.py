@@ -36,6 +36,8 @@ MAX_BLOCK_S = 3600.0
 """The longest block (s): an hour of driving, longer than any session a participant can give."""
 MAX_BLOCK_DISTANCE_M = 200_000.0
 """The longest block by distance (m): more than an hour at the vehicle's top speed."""
+MAX_FUEL_COUNT_S = 600.0
+"""The longest fuel count (s of modelled driving under each model): its drives come before the block."""
 PREVIEW_RANGE_S = (1.5, 3.0)
 """How far ahead the followable advice may look: past the ~1.2 s where preview stops
 helping a tracker, short enough that the plan's speed there still follows from what the
@@ -114,6 +116,12 @@ class Protocol:
         is identified in closed loop (docs/design.md §11.8).
     excitation_in_blocks : bool
         Add it in the experimental blocks too (their identification refreshes the model).
+    fuel_count_s : float
+        The gate's fuel count before each personalised block: how much of the block (s, at
+        most :data:`MAX_FUEL_COUNT_S`; at most the block) the participant, as their own
+        tracking of the marker predicts them, drives under each model; the personal model
+        plans only in a block it wins, and without a usable tracking it loses
+        (docs/design.md §11.9). 0: the held-out count alone decides.
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -134,6 +142,7 @@ class Protocol:
     preview_s: float = 2.0
     excitation_mps: float = 0.0
     excitation_in_blocks: bool = False
+    fuel_count_s: float = 0.0
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -146,6 +155,8 @@ class Protocol:
         require(self.advice in ADVICE_MODES, "advice", " or ".join(ADVICE_MODES), self.advice)
         require(0 <= self.excitation_mps <= MAX_PEAK_MPS, "excitation_mps", f"a speed in [0, {MAX_PEAK_MPS}] m/s",
                 self.excitation_mps)
+        require(0 <= self.fuel_count_s <= MAX_FUEL_COUNT_S, "fuel_count_s",
+                f"a duration in [0, {MAX_FUEL_COUNT_S:g}] s", self.fuel_count_s)
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)
