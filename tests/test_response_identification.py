@@ -103,6 +103,7 @@ def test_the_predictor_runs_the_lag_and_delay_forward_step_by_step():
 def test_a_response_model_reports_itself_in_json_and_as_a_driver_response():
     model = ResponseModel(1.0, 0.75, 1.04321, 0.01, 0.031234, 0.02, 240, STEP_S)
     assert model.to_json() == {"delay_s": 1.0, "lag_s": 0.75, "gain": 1.043, "delay_sd_s": 0.01, "lag_sd_s": 0.031,
-                               "gain_sd": 0.02, "samples": 240, "method": "online-output-error", "excitation": None}
+                               "gain_sd": 0.02, "samples": 240, "method": "online-output-error", "excitation": None,
+                               "noise_mps2": 0.0, "noise_pole": 0.0}
     assert model.delay_steps == 2 and model.lag_factor == pytest.approx(math.exp(-0.5 / 0.75))
     assert ResponseModel.identity(STEP_S).lag_factor == 0.0
