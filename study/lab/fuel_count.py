@@ -20,6 +20,7 @@ person's own model has to win.
 """
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -165,6 +166,11 @@ class CountSetting:
     preview_s: float
     duration_s: float
 
+    @cached_property
+    def world(self):
+        """The planner's world: its vehicle, fuel, road and step (read once)."""
+        return planner_scenario(self.spec).world
+
 
 def count_fuel(setting: CountSetting, model: PlanningModel, response: ResponseModel,
                tracking: ResponseModel | None) -> FuelCount:
@@ -182,7 +188,7 @@ def count_fuel(setting: CountSetting, model: PlanningModel, response: ResponseMo
         participant who drives both (the count is lost undriven when it is unusable,
         :func:`tracking_unusable`).
     """
-    step_s = planner_scenario(setting.spec).world.step_s
+    step_s = setting.world.step_s
     duration_s = max(1, round(setting.duration_s / step_s)) * step_s
     unusable = tracking_unusable(tracking)
     if unusable:
@@ -206,7 +212,7 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
     """The mpg of one modelled drive: each control step the controller plans
     (``controller.advise(observation, last step's mean applied control)``, and its
     ``delay_steps``), and the tracker reads the marker the HUD would draw every ``SAMPLE_S``."""
-    world = planner_scenario(setting.spec).world
+    world = setting.world
     vp, fp, dt = world.vehicle, world.fuel, world.step_s
     steps, samples = max(1, int(round(setting.duration_s / dt))), max(1, int(round(dt / SAMPLE_S)))
     h = dt / samples
