@@ -10,7 +10,7 @@ chain onto them as the prior, and counts the practice's transitions. From then o
 control and hands the controller the personal model only while it predicts better, and
 only in a block whose fuel count it won (the closed-loop mpg the participant's own
 tracking of the marker predicts under each model, ``study.lab.fuel_count``;
-:meth:`count_fuel`): the gate's two counts (docs/design.md §11.9).
+:meth:`record_fuel_count`): the gate's two counts (docs/design.md §11.9).
 
 ``personal=False`` is the "legacy" advice's model, today's behaviour: population bins,
 error = applied - advised, no response and no gate; the chain is still estimated online.
@@ -304,7 +304,7 @@ class PersonalDriverModel:
         """The last step's residual (error in legacy mode); None at a run's start."""
         return self._last_residual
 
-    def count_fuel(self, won: bool | None) -> None:
+    def record_fuel_count(self, won: bool | None) -> None:
         """The fuel count of the block about to start (docs/design.md §11.9): ``True`` if
         planning through the personal model was predicted more mpg in closed loop than the
         population's, ``False`` if not (the population's plans the block, whatever the

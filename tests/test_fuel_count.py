@@ -122,17 +122,17 @@ def practised(seed: int = 1) -> PersonalDriverModel:
 def test_the_personal_model_plans_only_while_it_wins_both_counts():
     model = practised()
     assert model.active == PERSONAL and model.planning() is not None  # held out alone (fuel not counted)
-    model.count_fuel(False)
+    model.record_fuel_count(False)
     assert model.active == POPULATION and model.planning() is None
     assert model.personal_model().bins is model.bins  # what the next fuel count plans with
-    model.count_fuel(True)
+    model.record_fuel_count(True)
     assert model.active == PERSONAL and model.planning().driver_response.delay_steps == 2
 
 
 def test_a_won_fuel_count_does_not_override_a_lost_held_out_count():
     model = PersonalDriverModel(PAPER, Q, 10.0, STEP_S)
     drive(model, HumanDriver(LAB_LIKE, STEP_S, np.random.default_rng(3)), piecewise_constant_advice(100, 4))
-    model.count_fuel(True)
+    model.record_fuel_count(True)
     assert model.active == POPULATION and model.planning() is None
 
 

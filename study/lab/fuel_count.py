@@ -171,6 +171,11 @@ class CountSetting:
         """The planner's world: its vehicle, fuel, road and step (read once)."""
         return planner_scenario(self.spec).world
 
+    @property
+    def steps(self) -> int:
+        """The control steps driven: ``duration_s`` in whole steps (at least one)."""
+        return max(1, int(round(self.duration_s / self.world.step_s)))
+
 
 def count_fuel(setting: CountSetting, model: PlanningModel, response: ResponseModel,
                tracking: ResponseModel | None) -> FuelCount:
@@ -188,8 +193,7 @@ def count_fuel(setting: CountSetting, model: PlanningModel, response: ResponseMo
         participant who drives both (the count is lost undriven when it is unusable,
         :func:`tracking_unusable`).
     """
-    step_s = setting.world.step_s
-    duration_s = max(1, round(setting.duration_s / step_s)) * step_s
+    duration_s = setting.steps * setting.world.step_s
     unusable = tracking_unusable(tracking)
     if unusable:
         return FuelCount(duration_s, (), (), (), reason=unusable)
@@ -214,7 +218,7 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
     ``delay_steps``), and the tracker reads the marker the HUD would draw every ``SAMPLE_S``."""
     world = setting.world
     vp, fp, dt = world.vehicle, world.fuel, world.step_s
-    steps, samples = max(1, int(round(setting.duration_s / dt))), max(1, int(round(dt / SAMPLE_S)))
+    steps, samples = setting.steps, max(1, int(round(dt / SAMPLE_S)))
     h = dt / samples
     s, v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
     start, fuel_ml, applied = s, 0.0, None

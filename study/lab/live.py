@@ -239,7 +239,7 @@ class BlockDrive:
         setting = CountSetting(spec, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
                                min(self.settings.fuel_count_s, self.block.duration_s))
         count = count_fuel(setting, learner.personal_model(), learner.planned_response, learner.tracking_model)
-        learner.count_fuel(count.passed)
+        learner.record_fuel_count(count.passed)
         self.learning.fuel_count = count.to_json()
         self.recorder.event(0.0, "fuel_count", f"lost: {count.reason}" if count.reason else
                             f"{'won' if count.passed else 'lost'}: personal {np.mean(count.personal_mpg):.2f} mpg "
