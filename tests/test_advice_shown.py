@@ -41,3 +41,35 @@ def test_the_legacy_marker_is_the_speed_one_step_ahead_without_a_band():
     shown = AdviceShown("legacy", 2.0, VEHICLE, 0.5).begin_step(1.0, cruising_plan(0.0, 10.0), 10.0, 0.0)
     assert shown.speed_mps == pytest.approx(10.0 + 0.5 * (1.0 - resistance_mps2(10.0, VEHICLE)))
     assert shown.band_low_mps is None and shown.preview_s is None
+
+
+def followable_cue(speed_mps: float, applied_mps2: float) -> tuple[str, float, float]:
+    """The followable cue over a plan cruising at 15 m/s, and the band it was judged against."""
+    advice = AdviceShown("followable", 2.0, VEHICLE, 0.5)
+    shown = advice.begin_step(0.2, cruising_plan(0.0, 15.0), speed_mps, 0.0)
+    return advice.cue_at(shown, speed_mps, applied_mps2, 0.0), shown.band_low_mps, shown.band_high_mps
+
+
+def test_the_followable_cue_says_ease_off_below_the_band_when_the_applied_control_overshoots_it_by_the_markers_time():
+    _, low, high = followable_cue(15.0, 0.0)
+    speed = low - 0.3
+    heading = high + 0.2  # where holding the control takes the car 2 s on, the marker's time
+    overshooting = (heading - speed) / 2.0 + resistance_mps2(speed, VEHICLE)
+    assert followable_cue(speed, overshooting)[0] == "ease off"
+    coasting = resistance_mps2(speed, VEHICLE)  # the same speed, holding it: below the band then too
+    assert followable_cue(speed, coasting)[0] == "accelerate"
+
+
+def test_the_followable_cue_says_accelerate_inside_the_band_when_the_car_falls_through_it():
+    _, low, _ = followable_cue(15.0, 0.0)
+    holding = resistance_mps2(15.0, VEHICLE)
+    assert followable_cue(15.0, holding)[0] == "hold"
+    falling = holding - (15.0 - low + 0.2) / 2.0  # below the band 2 s on
+    assert followable_cue(15.0, falling)[0] == "accelerate"
+
+
+def test_the_legacy_cue_still_compares_the_applied_control_with_the_advice():
+    advice = AdviceShown("legacy", 2.0, VEHICLE, 0.5)
+    shown = advice.begin_step(1.0, cruising_plan(0.0, 10.0), 10.0, 0.0)
+    assert advice.cue_at(shown, 10.0, 0.5, 0.0) == "accelerate"
+    assert advice.cue_at(shown, 10.0, 1.5, 0.0) == "ease off"

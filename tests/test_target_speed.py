@@ -7,6 +7,8 @@ from hypothesis import assume, given, strategies as st
 
 from assist.target import TargetSpeedConfig, earliest_arrival_s, latest_arrival_s, target_speed
 from sim.lights import GreenWindow, Phase, SpatMessage
+from study.lab.planner import PlannerSpec, planner_scenario
+from study.lab.protocol import load_protocol
 
 V_MIN, V_MAX = 0.0, 20.0
 CONFIG = TargetSpeedConfig()
@@ -107,3 +109,19 @@ def test_earliest_arrival_accelerates_then_cruises():
 def test_green_windows_of_a_red_light_end_open():
     windows = spat(Phase.RED, 10.0, 15.0, 40.0).green_windows()
     assert windows == (GreenWindow(10.0, 25.0), GreenWindow(65.0, math.inf))
+
+
+def test_the_default_protocol_judges_a_green_window_at_the_acceleration_a_person_pulls_away_with():
+    """300 m from the line at 10 m/s, a green from 10 to 18 s (11 to 17 s inside the margin):
+    accelerating at 1.5 m/s^2 to 20 m/s arrives at 6.67 + 200 / 20 = 16.67 s, in time; at
+    1.0 m/s^2 at 10 + 150 / 20 = 17.5 s, too late, so the target waits for the next green
+    (opening at 40 s, 41 with the margin): 300 / 41 m/s."""
+    protocol = load_protocol(None)
+    block = protocol.blocks[0]
+    planned = planner_scenario(PlannerSpec(block.scenario, block.condition, protocol.population_profile,
+                                           block.seed, protocol.planner_settings))
+    windows = (GreenWindow(10.0, 18.0), GreenWindow(40.0, 60.0))
+    paper = target_speed(300.0, 10.0, windows, 0.0, 20.0, TargetSpeedConfig())
+    lab = target_speed(300.0, 10.0, windows, 0.0, 20.0, planned.controller.target)
+    assert paper.window == windows[0] and paper.speed_mps == pytest.approx(20.0)
+    assert lab.window == windows[1] and lab.speed_mps == pytest.approx(300.0 / 41.0)

@@ -4,8 +4,9 @@ Two ways of showing the same advice u(k):
 
 * ``followable``: the marker is the plan's expected speed ``preview_s`` ahead of the
   frame's time, with the spread of the scenarios' speeds as a band
-  (:func:`study.lab.preview.advice_preview`), and the cue says where the speed is against
-  the band, with hysteresis (:class:`study.lab.cue.Cue`). The plan is the one in use: a
+  (:func:`study.lab.preview.advice_preview`), and the cue says where the speed the car
+  heads for is against the band, with hysteresis (:class:`study.lab.cue.Cue`,
+  :meth:`AdviceShown.cue_at`). The plan is the one in use: a
   late solve keeps the previous plan, whose times are absolute, so the preview reads it
   at the right time without shifting it. A fallback advice without a plan previews the
   speed that holding u(k) for ``preview_s`` gives (Eq. 1). An advice the safety layer
@@ -151,7 +152,19 @@ class AdviceShown:
         return self.excitation.value_at(time_s)
 
     def cue_at(self, shown: Shown, speed_mps: float, applied_mps2: float, time_s: float) -> str | None:
-        """The cue drawn with ``shown``: the band's (with hysteresis) or the legacy one."""
+        """The cue drawn with ``shown``: the band's (with hysteresis) or the legacy one.
+
+        The followable cue judges the speed the car heads for: the speed that holding the
+        applied control gives when the marker's time comes, ``preview_s`` from now (Eq. 1),
+        against the band drawn for that time. It says "ease off" while the car, still below
+        the band, is gaining on it fast enough to overshoot, and "accelerate" while it is
+        falling through it: a flight director's lead on the drawn command, so that a
+        participant who integrates the cue (the latched lever) or follows it with a high
+        gain is not driven round the band (docs/design.md §11.5). The planned advice's cue
+        judges the speed itself.
+        """
+        if self.mode == "followable" and shown.preview_s is not None:
+            speed_mps = speed_after_holding_mps(speed_mps, applied_mps2, shown.preview_s, self.vehicle)
         if self.mode != "legacy":
             return self.cue.update(speed_mps, shown.preview(), time_s)
         return legacy_cue(applied_mps2, self.control)
