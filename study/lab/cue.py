@@ -3,10 +3,10 @@
 The followable advice's cue (:class:`Cue`) compares a speed with the preview's band
 (:mod:`study.lab.preview`): below the band it says accelerate, above it ease off,
 inside it hold. The speed is the one the car heads for by the marker's time
-(:meth:`study.lab.advice_shown.AdviceShown.cue_at`). Once on, accelerate (ease off) stays until the speed is back
-``hysteresis_kmh`` inside the band's lower (upper) edge, and no cue replaces another
-sooner than ``min_hold_s`` after the last change, so a speed wavering at an edge does
-not make the cue flicker faster than a person can respond to it.
+(:meth:`study.lab.advice_shown.AdviceShown.cue_at`). Once on, accelerate (ease off)
+stays until the speed is back ``hysteresis_kmh`` inside the band's lower (upper) edge,
+and no cue replaces another sooner than ``min_hold_s`` after the last change, so a speed
+wavering at an edge does not make the cue flicker faster than a person can respond to it.
 
 The legacy cue (:func:`legacy_cue`) compares the applied control with the advised one
 (hold within ``CUE_BAND_MPS2``), every frame, without hysteresis.
