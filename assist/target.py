@@ -35,16 +35,22 @@ class TargetSpeedConfig:
     margin_s : float
         Each window is shrunk by this much at both ends (only at the closing end for the
         green that is showing now).
+    opening_margin_s : float or None
+        The margin at a window's opening end instead, the time the target arrives after a
+        green opens (None: ``margin_s``; docs/design.md §3.4).
     """
 
     accel_mps2: float = 1.5
     decel_mps2: float = 2.5
     margin_s: float = 1.0
+    opening_margin_s: float | None = None
 
     def __post_init__(self):
         require(self.accel_mps2 > 0, "accel_mps2", "a number > 0", self.accel_mps2)
         require(self.decel_mps2 > 0, "decel_mps2", "a number > 0", self.decel_mps2)
         require(self.margin_s >= 0, "margin_s", "a number >= 0", self.margin_s)
+        require(self.opening_margin_s is None or self.opening_margin_s >= 0, "opening_margin_s", "a number >= 0",
+                self.opening_margin_s)
 
 
 @dataclass(frozen=True)
@@ -105,12 +111,13 @@ def target_speed(distance_m: float, speed_mps: float, windows: tuple[GreenWindow
     """
     earliest = earliest_arrival_s(distance_m, speed_mps, v_max_mps, config.accel_mps2)
     latest = latest_arrival_s(distance_m, speed_mps, config.decel_mps2)
-    # The margin is a preference: a vehicle that can make a green only without it (it can no
+    # The margins are a preference: a vehicle that can make a green only without them (it can no
     # longer stop, say) still goes for that green rather than braking into a red.
-    for margin in dict.fromkeys((config.margin_s, 0.0)):
+    opening = config.margin_s if config.opening_margin_s is None else config.opening_margin_s
+    for closing_margin, opening_margin in dict.fromkeys(((config.margin_s, opening), (0.0, 0.0))):
         for window in windows:
-            opens = window.opens_s + margin if window.opens_s > 0.0 else 0.0
-            closes = window.closes_s - margin
+            opens = window.opens_s + opening_margin if window.opens_s > 0.0 else 0.0
+            closes = window.closes_s - closing_margin
             if opens > closes or earliest > closes or latest < opens:
                 continue
             if opens <= 0.0:

@@ -197,6 +197,27 @@ class Road:
         i = bisect.bisect_right(self._positions, position_m)
         return self.lights[i] if i < len(self.lights) else None
 
+    def light_to_plan_for(self, position_m: float, speed_mps: float, time_s: float,
+                          look_past_s: float) -> TrafficLight | None:
+        """The light whose SPaT a plan should work towards (docs/design.md §3.4).
+
+        The next light (:meth:`next_light`), unless the car will have crossed it on the
+        green showing now within ``look_past_s`` at its speed, and with time to spare: the
+        green lasts at least twice that arrival time, so that the car still crosses on
+        green at half its speed. Then the light after it: a plan towards a green it is
+        about to cross asks for v_max (Eq. 4) up to the line, and, drawn ``preview_s``
+        ahead, past it, where the light after may already ask to slow down. With
+        ``look_past_s = 0`` (the paper's scenarios) always the next light.
+        """
+        light = self.next_light(position_m)
+        if light is None or look_past_s <= 0.0 or speed_mps <= 0.0:
+            return light
+        spat = light.spat(time_s)
+        arrival_s = (spat.stop_line_m - position_m) / speed_mps
+        if spat.phase is Phase.GREEN and arrival_s <= look_past_s and spat.time_to_change_s >= 2.0 * arrival_s:
+            return self.next_light(spat.stop_line_m) or light
+        return light
+
     def lights_crossed(self, before_m: float, after_m: float) -> list[TrafficLight]:
         """Lights whose stop lines lie in ``(before_m, after_m]``."""
         lo = bisect.bisect_right(self._positions, before_m)

@@ -87,3 +87,27 @@ def test_next_light_counts_a_line_as_passed_once_reached():
 def test_bad_timing_is_rejected_with_the_field_named():
     with pytest.raises(ValueError, match="red_s"):
         LightTiming(red_s=(43.0, 37.0))
+
+
+def _a_green_of_light_1(road: Road) -> tuple[float, float]:
+    """(start, end) of the first green of the road's light 1 that starts after t = 0."""
+    return next((start, end) for phase, start, end in road.lights[0].schedule(400.0)
+                if phase is Phase.GREEN and start > 0)
+
+
+def test_a_plan_looks_past_a_green_it_crosses_within_the_look_ahead_with_time_to_spare():
+    road = Road(RoadConfig(light_count=3, timing=LightTiming(red_s=(30.0, 30.0), green_s=(20.0, 20.0))), 0, 0.0)
+    start, end = _a_green_of_light_1(road)
+    # 10 m before light 1's line at 10 m/s: there in 1 s, inside a 2 s look; 19 s of green left (>= 2 x 1 s)
+    assert road.light_to_plan_for(490.0, 10.0, start + 1.0, 2.0).index == 2
+    assert road.light_to_plan_for(490.0, 10.0, start + 1.0, 0.0).index == 1  # the paper's: the next light
+    assert road.light_to_plan_for(470.0, 10.0, start + 1.0, 2.0).index == 1  # 3 s away: beyond the look
+    assert road.light_to_plan_for(490.0, 10.0, end - 1.5, 2.0).index == 1  # 1.5 s of green left, < 2 x 1 s
+    assert road.light_to_plan_for(490.0, 10.0, start - 1.0, 2.0).index == 1  # red
+    assert road.light_to_plan_for(490.0, 0.0, start + 1.0, 2.0).index == 1  # standing
+
+
+def test_the_last_light_is_planned_for_until_it_is_passed():
+    road = Road(RoadConfig(light_count=1, timing=LightTiming(red_s=(30.0, 30.0), green_s=(20.0, 20.0))), 0, 0.0)
+    start, _ = _a_green_of_light_1(road)
+    assert road.light_to_plan_for(490.0, 10.0, start + 1.0, 2.0).index == 1

@@ -115,7 +115,7 @@ def test_the_default_protocol_judges_a_green_window_at_the_acceleration_a_person
     """300 m from the line at 10 m/s, a green from 10 to 18 s (11 to 17 s inside the margin):
     accelerating at 1.5 m/s^2 to 20 m/s arrives at 6.67 + 200 / 20 = 16.67 s, in time; at
     1.0 m/s^2 at 10 + 150 / 20 = 17.5 s, too late, so the target waits for the next green
-    (opening at 40 s, 41 with the margin): 300 / 41 m/s."""
+    (opening at 40 s, 43 with the lab's 3 s opening margin): 300 / 43 m/s."""
     protocol = load_protocol(None)
     block = protocol.blocks[0]
     planned = planner_scenario(PlannerSpec(block.scenario, block.condition, protocol.population_profile,
@@ -124,4 +124,30 @@ def test_the_default_protocol_judges_a_green_window_at_the_acceleration_a_person
     paper = target_speed(300.0, 10.0, windows, 0.0, 20.0, TargetSpeedConfig())
     lab = target_speed(300.0, 10.0, windows, 0.0, 20.0, planned.controller.target)
     assert paper.window == windows[0] and paper.speed_mps == pytest.approx(20.0)
-    assert lab.window == windows[1] and lab.speed_mps == pytest.approx(300.0 / 41.0)
+    assert lab.window == windows[1] and lab.speed_mps == pytest.approx(300.0 / 43.0)
+
+
+def test_the_opening_margin_sets_how_long_after_a_green_opens_the_target_arrives():
+    """300 m from the line at 10 m/s, a red with the green from 20 to 40 s: with the paper's 1 s
+    margin the target arrives at 21 s (300 / 21 m/s); with a 3 s opening margin at 23 s
+    (300 / 23 m/s). The closing end keeps margin_s: a green closing at 40 s is still made at
+    1.5 m/s^2 (6.67 + 200 / 20 = 16.67 s <= 39 s)."""
+    windows = (GreenWindow(20.0, 40.0), GreenWindow(80.0, math.inf))
+    paper = target_speed(300.0, 10.0, windows, 0.0, 20.0, TargetSpeedConfig())
+    lab = target_speed(300.0, 10.0, windows, 0.0, 20.0, TargetSpeedConfig(opening_margin_s=3.0))
+    assert paper.window == lab.window == windows[0]
+    assert paper.speed_mps == pytest.approx(300.0 / 21.0) and lab.speed_mps == pytest.approx(300.0 / 23.0)
+
+
+def test_the_opening_margin_is_dropped_with_the_closing_one_for_a_green_made_only_without_them():
+    """20 m/s, 60 m from the line, a red turning green in 2 s: the car cannot stop at 2.5 m/s^2
+    (80 m) and arrives within 60 / 20 = 3 s at the latest ... (20 - sqrt(400 - 300)) / 2.5 = 4 s;
+    a 3 s opening margin (5 s) is out of reach, the green itself (2 s) is not."""
+    windows = (GreenWindow(2.0, 20.0), GreenWindow(60.0, math.inf))
+    target = target_speed(60.0, 20.0, windows, 0.0, 20.0, TargetSpeedConfig(opening_margin_s=3.0))
+    assert target.window == windows[0] and target.speed_mps == pytest.approx(20.0)
+
+
+def test_a_negative_opening_margin_is_refused_with_the_field_named():
+    with pytest.raises(ValueError, match="opening_margin_s"):
+        TargetSpeedConfig(opening_margin_s=-1.0)

@@ -157,6 +157,9 @@ class CountSetting:
         The marker's look-ahead, and the nominal tracker's time to close the gap.
     duration_s : float
         How much of the block to drive (whole control steps).
+    look_past_s : float
+        As the block's planner looks past a green it is about to cross
+        (``sim.lights.Road.light_to_plan_for``; 0: never).
     """
 
     spec: PlannerSpec
@@ -165,6 +168,7 @@ class CountSetting:
     advice: str
     preview_s: float
     duration_s: float
+    look_past_s: float = 0.0
 
     @cached_property
     def world(self):
@@ -227,7 +231,7 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
     lead = LeadCar(setting.lead_scenario, s, v, setting.lead_gap_m) if setting.lead_gap_m > 0 else None
     for k in range(steps):
         t = k * dt
-        light = road.next_light(s)
+        light = road.light_to_plan_for(s, v, t, setting.look_past_s)
         ahead = None if lead is None else lead.message(t)
         obs = Observation(vehicle=1, step=k, time_s=t, step_s=dt, position_m=s, speed_mps=v,
                           spat=light.spat(t) if light is not None else None, predecessor=ahead, last_error_mps2=None)

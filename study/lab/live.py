@@ -47,6 +47,7 @@ from study.lab.learning import BlockLearning
 from study.lab.planner import InlinePlanner, PlannerProcess, PlannerSpec
 from study.recording.protocol import Block
 from study.recording.recorder import RunRecorder
+from study.scenario import load_scenario
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,10 @@ class LiveSettings:
         docs/design.md §11.8) ...
     excitation_in_blocks : bool
         ... in the practice only, or in every block.
+    look_past_s : float
+        The planner's observations carry the SPaT of the light after the next once the car
+        will have crossed the next one's green within this long (``Road.light_to_plan_for``;
+        0: always the next light's). The HUD shows the next light, always.
     fuel_count_s : float
         Before a personalised block, how much of it the participant, as their own tracking
         of the marker predicts them, drives under each model, for the gate's fuel count
@@ -114,6 +119,7 @@ class LiveSettings:
     excitation_mps: float = 0.0
     excitation_in_blocks: bool = False
     fuel_count_s: float = 0.0
+    look_past_s: float = 0.0
 
     @classmethod
     def for_protocol(cls, protocol, **choices) -> "LiveSettings":
@@ -122,7 +128,7 @@ class LiveSettings:
         return cls(population_profile=protocol.population_profile, planner_settings=protocol.planner_settings,
                    advice=protocol.advice, preview_s=protocol.preview_s, excitation_mps=protocol.excitation_mps,
                    excitation_in_blocks=protocol.excitation_in_blocks, fuel_count_s=protocol.fuel_count_s,
-                   **choices)
+                   look_past_s=protocol.look_past_s, **choices)
 
     @property
     def plan_settings(self) -> tuple[str, ...]:
@@ -203,7 +209,8 @@ class BlockDrive:
         self.frame_s = 1.0 / settings.frame_rate
         self.frames_per_step = int(round(self.step_s / self.frame_s))
         self.road = Road(world.road, block.seed, world.fleet.initial_positions_m[0] + 40.0 * block.duration_s + 2e3)
-        self.target_config: TargetSpeedConfig = scenario.controller.target
+        # the target the plan works towards, recorded with each step: the planner's settings' (§3.4)
+        self.target_config: TargetSpeedConfig = load_scenario(block.scenario, settings.plan_settings).controller.target
         self.s, self.v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
         self.lead = LeadCar(scenario, self.s, self.v, lead_gap_m) if lead_gap_m > 0 else None
         self.advising = block.condition != "none"
@@ -237,7 +244,7 @@ class BlockDrive:
         """The gate's fuel count for this block (:mod:`study.lab.fuel_count`), told to the learner and recorded."""
         learner = self.learning.learner
         setting = CountSetting(spec, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
-                               min(self.settings.fuel_count_s, self.block.duration_s))
+                               min(self.settings.fuel_count_s, self.block.duration_s), self.settings.look_past_s)
         count = count_fuel(setting, learner.personal_model(), learner.planned_response, learner.tracking_model)
         learner.record_fuel_count(count.passed)
         self.learning.fuel_count = count.to_json()
@@ -248,7 +255,7 @@ class BlockDrive:
 
     def _observation(self, step: int, t: float, s: float, v: float, last_error: float | None,
                      response=None) -> Observation:
-        light = self.road.next_light(s)
+        light = self.road.light_to_plan_for(s, v, t, self.settings.look_past_s)
         lead = None if self.lead is None else self.lead.message(t)
         return Observation(vehicle=1, step=step, time_s=t, step_s=self.step_s, position_m=s, speed_mps=v,
                            spat=light.spat(t) if light is not None else None, predecessor=lead,
@@ -474,12 +481,14 @@ class BlockDrive:
         return kalman_applied_control(speed, accel, self.vp)
 
     def _target(self, t: float) -> tuple[float, dict]:
+        """The Eq. 4 target towards the light the plan works towards, and the light the HUD shows."""
         light = self.road.next_light(self.s)
         if light is None:
             return self.vp.v_max_mps, {"next_light": 0, "light_phase": "none", "light_countdown_s": None}
-        spat = light.spat(t)
-        aim = target_speed(spat.stop_line_m - self.s, self.v, spat.green_windows(), self.vp.v_min_mps,
+        planned = self.road.light_to_plan_for(self.s, self.v, t, self.settings.look_past_s).spat(t)
+        aim = target_speed(planned.stop_line_m - self.s, self.v, planned.green_windows(), self.vp.v_min_mps,
                            self.vp.v_max_mps, self.target_config)
+        spat = light.spat(t)
         return aim.speed_mps, {"next_light": light.index, "light_phase": str(spat.phase),
                                "light_countdown_s": spat.time_to_change_s}
 

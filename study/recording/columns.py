@@ -37,8 +37,9 @@ BEH_COLUMN_DESCRIPTIONS = {
                              "Units": "m/s^2"},
     "error_mps2": {"Description": "applied minus advised control, u^f - u(k)", "Units": "m/s^2"},
     "error_bin": {"Description": "bin of the residual in the learner's bins then in use (from 0)"},
-    "target_speed_mps": {"Description": "the speed that reaches the next light in a green window",
-                         "Units": "m/s"},
+    "target_speed_mps": {"Description": "the plan's Eq. 4 target: the speed that reaches, in a green window, the "
+                                        "light the plan works towards (the next, or past a green it is about to "
+                                        "cross), judged with the planner's settings", "Units": "m/s"},
     "fuel_ml": {"Description": "fuel used during the step", "Units": "mL"},
     "advised_speed_mps": {"Description": "the advised speed the HUD showed at the step's start", "Units": "m/s"},
     "next_light": {"Description": "number of the next traffic light, from 1 (0: none ahead)"},

@@ -38,6 +38,8 @@ MAX_BLOCK_DISTANCE_M = 200_000.0
 """The longest block by distance (m): more than an hour at the vehicle's top speed."""
 MAX_FUEL_COUNT_S = 600.0
 """The longest fuel count (s of modelled driving under each model): its drives come before the block."""
+MAX_LOOK_PAST_S = 10.0
+"""The longest look past the next light (s): a plan looks past a green it crosses within this."""
 PREVIEW_RANGE_S = (1.5, 3.0)
 """How far ahead the followable advice may look: past the ~1.2 s where preview stops
 helping a tracker, short enough that the plan's speed there still follows from what the
@@ -122,6 +124,11 @@ class Protocol:
         tracking of the marker predicts them, drives under each model; the personal model
         plans only in a block it wins, and without a usable tracking it loses
         (docs/design.md §11.9). 0: the held-out count alone decides.
+    look_past_s : float
+        The plan works towards the light after the next once the car will have crossed the
+        next one's green within this long (s, at most :data:`MAX_LOOK_PAST_S`; 0: always the
+        next light, as the paper does; ``sim.lights.Road.light_to_plan_for``, docs/design.md
+        §3.4).
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -143,6 +150,7 @@ class Protocol:
     excitation_mps: float = 0.0
     excitation_in_blocks: bool = False
     fuel_count_s: float = 0.0
+    look_past_s: float = 0.0
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -157,6 +165,8 @@ class Protocol:
                 self.excitation_mps)
         require(0 <= self.fuel_count_s <= MAX_FUEL_COUNT_S, "fuel_count_s",
                 f"a duration in [0, {MAX_FUEL_COUNT_S:g}] s", self.fuel_count_s)
+        require(0 <= self.look_past_s <= MAX_LOOK_PAST_S, "look_past_s", f"a duration in [0, {MAX_LOOK_PAST_S:g}] s",
+                self.look_past_s)
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)
