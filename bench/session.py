@@ -14,9 +14,10 @@ from the paper's prior, and prints each block's mpg and the max-row total variat
 the online estimate Q-hat against the driver's true chain (with the legacy advice: the
 paper's bins, on which that chain is defined). ``frames`` runs that protocol in real time,
 with the default protocol's planner settings it lacks added (the advice-change and
-time-gap terms) and its fuel count (``fuel_count_s``, before the personalised block), a
-synthetic keyboard participant at the HUD and the followable advice, its block
-durations scaled to ``--duration`` seconds in all (600: as written), and prints the
+time-gap terms), its fuel count (``fuel_count_s``, before the personalised block) and its
+look past the next light (``look_past_s``), a synthetic keyboard participant at the HUD
+and the followable advice, its block durations scaled to ``--duration`` seconds in all
+(600: as written), and prints the
 frame-interval percentiles, dropped frames and late solves (the target: p99 <= 20 ms,
 no late solve). ``population`` is bench/population.py (docs/design.md §11.6).
 ``advice-change`` runs followable keyboard (ramp) and pedal participants, and the perfect
@@ -126,12 +127,12 @@ def frames(duration_s: float, advice: str = "followable") -> None:
         added = tuple(x for x in default.planner_settings
                       if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
         protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s,
-                                 keys={"fuel_count_s": default.fuel_count_s})
+                                 keys={"fuel_count_s": default.fuel_count_s, "look_past_s": default.look_past_s})
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     advice, "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
               f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)};"
-              f" its fuel count, fuel_count_s = {default.fuel_count_s:g}")
+              f" its fuel count, fuel_count_s = {default.fuel_count_s:g}; look_past_s = {default.look_past_s:g}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):
