@@ -30,10 +30,22 @@ def raise_terminated(signum: int, frame) -> None:
     raise Terminated(signum)
 
 
+ENDING_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
 def end_on_signals() -> None:
     """Make SIGTERM and SIGHUP end this process as cleanly as Ctrl-C (SIGINT) does."""
-    for signum in (signal.SIGTERM, signal.SIGHUP):
+    for signum in ENDING_SIGNALS:
         signal.signal(signum, raise_terminated)
+
+
+def hold_ending_signals() -> None:
+    """Keep SIGTERM and SIGHUP from this process from now on (they stay pending).
+
+    For a command whose work is over: the interpreter's shutdown puts the default
+    handlers back, so a signal landing then killed the process with its own status, not
+    the command's (a run that had finished whole exited as killed)."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, set(ENDING_SIGNALS))
 
 
 def shown(value: str) -> str:

@@ -73,3 +73,23 @@ def test_the_legacy_cue_still_compares_the_applied_control_with_the_advice():
     shown = advice.begin_step(1.0, cruising_plan(0.0, 10.0), 10.0, 0.0)
     assert advice.cue_at(shown, 10.0, 0.5, 0.0) == "accelerate"
     assert advice.cue_at(shown, 10.0, 1.5, 0.0) == "ease off"
+
+
+def test_above_the_band_the_cue_says_ease_off_where_coasting_is_enough_and_brake_where_it_is_not():
+    _, _, high = followable_cue(15.0, 0.0)
+    lost_coasting = lambda v: 2.0 * resistance_mps2(v, VEHICLE)  # the engine's drag alone, to the marker's time
+    near = high + 0.5 * lost_coasting(high)  # coasting brings it back inside the band
+    far = high + 2.0 * lost_coasting(high)  # coasting leaves it above the band
+    assert near - lost_coasting(near) <= high < far - lost_coasting(far)
+    throttle = 0.5
+    assert followable_cue(near, throttle)[0] == "ease off"
+    assert followable_cue(far, throttle)[0] == "brake"
+    assert followable_cue(far, 0.0)[0] == "brake"  # already coasting, and still too fast by then
+
+
+def test_the_legacy_cue_says_brake_only_where_the_advice_itself_brakes():
+    advice = AdviceShown("legacy", 2.0, VEHICLE, 0.5)
+    shown = advice.begin_step(-0.5, cruising_plan(0.0, 10.0), 10.0, 0.0)
+    assert advice.cue_at(shown, 10.0, 0.0, 0.0) == "brake"
+    shown = advice.begin_step(-0.1, cruising_plan(0.0, 10.0), 10.0, 0.0)  # within the drag: lift off
+    assert advice.cue_at(shown, 10.0, 0.2, 0.0) == "ease off"

@@ -4,6 +4,7 @@ import dataclasses
 
 import pytest
 
+from study.lab.cue import CUES
 from study.lab.display import Display
 from study.lab.hud import (ADVICE, BACKGROUND, BAND_ALPHA, BAND_INNER_PX, BAND_OUTER_PX, LIGHT_COLOURS, Hud,
                            HudState)
@@ -103,3 +104,10 @@ def test_the_marker_is_drawn_where_the_display_says_not_from_the_unrounded_state
     monkeypatch.setattr(HudState, "display", lambda self: shown)
     assert hud.draw(LEGACY) is shown
     assert pixel(hud, 70) == ADVICE and pixel(hud, 45) == BACKGROUND
+
+
+@pytest.mark.parametrize("cue", CUES)
+def test_every_cue_is_drawn_and_only_brake_with_the_brake_keys_down_arrow(hud, drawn_words, cue):
+    hud.draw(dataclasses.replace(BANDED, cue=cue))
+    assert cue.upper() in drawn_words
+    assert ("v" in drawn_words) == (cue == "brake")  # "ease off" is lift off and coast, not the Down key

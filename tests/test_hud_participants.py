@@ -166,6 +166,20 @@ def test_the_keyboard_participant_never_presses_up_while_the_cue_says_ease_off()
                for k in range(121, 200))
 
 
+@pytest.mark.parametrize("number", [1, 7, 13])
+def test_the_keyboard_relay_takes_accelerate_inside_the_band_but_not_towards_a_light_it_stops_for(number):
+    # 32 km/h inside the band about 34 km/h, the cue saying accelerate; ahead, a green with 5 s
+    # left 300 m away (34 s at that speed): a green they will not make, so they stop for it.
+    urged = dataclasses.replace(drawn(32 / 3.6, 34, light=("green", 5.0, 300.0)), cue="accelerate")
+    free = dataclasses.replace(urged, light_phase="none", light_countdown_s=None, light_distance_m=None)
+    pressed = {}
+    for name, shown in (("stopping", urged), ("free", free)):
+        source = make_participant("keyboard", number, "ramp", VEHICLE)
+        pressed[name] = [source.read(FrameInput(k, k * FRAME_S, FRAME_S, 0, False, 0.0, 0.0, shown)) and source.keys[0]
+                         for k in range(120)]
+    assert any(pressed["free"]) and not any(pressed["stopping"])
+
+
 def test_without_a_drawn_band_the_keyboard_relay_leaves_errors_within_its_own_threshold_alone():
     source = make_participant("keyboard", 5, "ramp", VEHICLE)
     marker_kmh, threshold = 50, source.params.threshold_kmh

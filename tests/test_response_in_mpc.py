@@ -17,13 +17,10 @@ from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
 from drivermodel.estimation import DirichletPrior, TransitionEstimator
 from drivermodel.synthetic import PAPER_BINS_SCENARIO_1, PAPER_TRANSITION
-from sim.episode import run_episode
 from sim.messages import DriverResponse, Observation
 from sim.params import FuelParams, VehicleParams
 from sim.validation import InvalidField
 from sim.vehicle import step
-from study.episodes import build_controllers, build_drivers
-from study.scenario import load_scenario, with_overrides
 
 VEHICLE, FUEL = VehicleParams(), FuelParams()
 BINS = ErrorBins(np.array(PAPER_BINS_SCENARIO_1))

@@ -67,3 +67,15 @@ def test_a_signal_on_a_study_ends_its_pool_workers_and_exits_128_plus_its_number
                 p.kill()
             except psutil.NoSuchProcess:
                 pass
+
+
+def test_a_signal_arriving_once_a_command_is_over_leaves_its_exit_status_its_own():
+    # the command's work over (a main returning 3), then a SIGTERM during the interpreter's
+    # shutdown, which has put the default handler back: it used to kill the process (-15)
+    program = ("import atexit, os, signal\n"
+               "import study.cli\n"
+               "study.cli.main = lambda: 3\n"
+               "atexit.register(lambda: os.kill(os.getpid(), signal.SIGTERM))\n"
+               "study.cli.run()\n")
+    done = subprocess.run([sys.executable, "-c", program], cwd=Path(__file__).resolve().parents[1], timeout=60)
+    assert done.returncode == 3

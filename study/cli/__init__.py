@@ -16,7 +16,7 @@ import sys
 import traceback
 
 from sim import software_version
-from study.errors import InputError, Terminated, end_on_signals
+from study.errors import InputError, Terminated, end_on_signals, hold_ending_signals
 
 
 class OneLineParser(argparse.ArgumentParser):
@@ -92,5 +92,13 @@ def main(argv: list[str] | None = None) -> int:
         return 1
 
 
+def run() -> None:
+    """The ``driverloop`` command: :func:`main`, then exit with its status, which a SIGTERM or
+    SIGHUP arriving once the work is over no longer overrides (:func:`hold_ending_signals`)."""
+    status = main()
+    hold_ending_signals()
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

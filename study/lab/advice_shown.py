@@ -36,7 +36,7 @@ from drivermodel.excitation import Multisine
 from sim.messages import Plan
 from sim.params import VehicleParams
 from sim.vehicle import speed_after_holding_mps
-from study.lab.cue import Cue, legacy_cue
+from study.lab.cue import Cue, ease_off_or_brake, legacy_cue
 from study.lab.preview import Preview, advice_preview, planned_marker
 
 
@@ -161,10 +161,17 @@ class AdviceShown:
         falling through it: a flight director's lead on the drawn command, so that a
         participant who integrates the cue (the latched lever) or follows it with a high
         gain is not driven round the band (docs/design.md §11.5). The planned advice's cue
-        judges the speed itself.
+        judges the speed itself. Above the band it says "brake" rather than "ease off" when
+        coasting until the marker's time would still leave the car above the band
+        (:func:`study.lab.cue.ease_off_or_brake`).
         """
+        if self.mode == "legacy":
+            return legacy_cue(applied_mps2, self.control)
+        preview = shown.preview()
+        judged = speed_mps
         if self.mode == "followable" and shown.preview_s is not None:
-            speed_mps = speed_after_holding_mps(speed_mps, applied_mps2, shown.preview_s, self.vehicle)
-        if self.mode != "legacy":
-            return self.cue.update(speed_mps, shown.preview(), time_s)
-        return legacy_cue(applied_mps2, self.control)
+            judged = speed_after_holding_mps(speed_mps, applied_mps2, shown.preview_s, self.vehicle)
+        cue = self.cue.update(judged, preview, time_s)
+        if preview is None:
+            return cue
+        return ease_off_or_brake(cue, speed_after_holding_mps(speed_mps, 0.0, preview.preview_s, self.vehicle), preview)

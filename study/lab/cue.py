@@ -1,4 +1,4 @@
-"""The HUD's cue: accelerate, hold or ease off (docs/design.md §11.5).
+"""The HUD's cue: accelerate, hold, ease off or brake (docs/design.md §11.5).
 
 The followable advice's cue (:class:`Cue`) compares a speed with the preview's band
 (:mod:`study.lab.preview`): below the band it says accelerate, above it ease off,
@@ -10,6 +10,11 @@ wavering at an edge does not make the cue flicker faster than a person can respo
 
 The legacy cue (:func:`legacy_cue`) compares the applied control with the advised one
 (hold within ``CUE_BAND_MPS2``), every frame, without hysteresis.
+
+Above the band, the cue tells coasting from braking (:func:`ease_off_or_brake`): "ease
+off" (lift off and coast) when the engine's drag alone brings the speed back inside the
+band by the marker's time, "brake" when it does not. The HUD draws the down arrow, the
+brake key's, for "brake" only.
 """
 
 from sim.validation import require
@@ -17,7 +22,9 @@ from study.lab.preview import KMH_PER_MPS, Preview
 
 CUE_BAND_MPS2 = 0.15
 """Legacy cue: applied control within this of the advice reads as "hold"."""
-CUES = ("accelerate", "hold", "ease off")
+CUES = ("accelerate", "hold", "ease off", "brake")
+SLOWING = ("ease off", "brake")
+"""The cues that ask for less speed: nobody accelerates on them."""
 
 
 def legacy_cue(applied_mps2: float, advised_mps2: float | None) -> str | None:
@@ -33,16 +40,42 @@ def legacy_cue(applied_mps2: float, advised_mps2: float | None) -> str | None:
     Returns
     -------
     str or None
-        ``ease off`` above ``advised + CUE_BAND_MPS2``, ``accelerate`` below
-        ``advised - CUE_BAND_MPS2``, else ``hold``; ``None`` without advice.
+        ``ease off`` above ``advised + CUE_BAND_MPS2`` (``brake`` when the advice itself
+        is below ``-CUE_BAND_MPS2``: it needs more than the engine's drag),
+        ``accelerate`` below ``advised - CUE_BAND_MPS2``, else ``hold``; ``None``
+        without advice.
     """
     if advised_mps2 is None:
         return None
     if applied_mps2 > advised_mps2 + CUE_BAND_MPS2:
-        return "ease off"
+        return "brake" if advised_mps2 < -CUE_BAND_MPS2 else "ease off"
     if applied_mps2 < advised_mps2 - CUE_BAND_MPS2:
         return "accelerate"
     return "hold"
+
+
+def ease_off_or_brake(cue: str | None, coasting_mps: float, preview: Preview) -> str | None:
+    """The cue with "ease off" told apart from braking.
+
+    Parameters
+    ----------
+    cue : str or None
+        The band's cue (:meth:`Cue.update`).
+    coasting_mps : float
+        The speed the car would have at the marker's time coasting from now (no throttle,
+        no brake: the engine's drag alone, Eq. 1).
+    preview : Preview
+        The band the cue judges against.
+
+    Returns
+    -------
+    str or None
+        ``brake`` for an ``ease off`` that coasting would not bring inside the band
+        (``coasting_mps`` above its top), otherwise ``cue`` as it is.
+    """
+    if cue == "ease off" and coasting_mps > preview.band_high_mps:
+        return "brake"
+    return cue
 
 
 class Cue:

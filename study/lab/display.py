@@ -24,7 +24,7 @@ class Display:
     preview_s : float or None
         How far ahead the marker looks (its label says "in N s"); ``None`` without advice.
     cue : str or None
-        ``accelerate``, ``hold`` or ``ease off``; ``None`` without advice.
+        ``accelerate``, ``hold``, ``ease off`` or ``brake``; ``None`` without advice.
     light_phase : str
         ``red``, ``green`` or ``none`` (past the last light).
     light_countdown_s : int or None

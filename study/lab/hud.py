@@ -5,7 +5,7 @@ One frame shows: the road strip with the car, the car ahead and the upcoming lig
 light beyond the strip's view is an arrow at its right edge with both); a speedometer
 with the advised-speed marker, its label ("advised 45 km/h in 2 s") and, for the
 followable advice, the tolerance band as a translucent arc around the marker
-(docs/design.md §11.5); the cue (accelerate, hold, ease off); the trip's fuel economy;
+(docs/design.md §11.5); the cue (accelerate, hold, ease off or brake); the trip's fuel economy;
 the pedals. Overlays: help, fading notifications, pause, instruction and end-of-block
 screens. Fonts are pygame's bundled default font, so no system font is needed.
 
@@ -31,10 +31,17 @@ ADVICE = (255, 160, 30)
 EGO = (70, 160, 255)
 LEAD = (190, 190, 200)
 LIGHT_COLOURS = {"red": (230, 50, 50), "green": (40, 200, 90), "none": (90, 90, 90)}
-CUE_COLOURS = {"accelerate": (40, 200, 90), "hold": (220, 220, 220), "ease off": (255, 140, 40)}
+CUE_COLOURS = {"accelerate": (40, 200, 90), "hold": (220, 220, 220), "ease off": (255, 140, 40),
+               "brake": (230, 60, 60)}
+CUE_SYMBOLS = {"accelerate": "^", "hold": "=", "ease off": "\u2014", "brake": "v"}
+"""The cue's sign: the down arrow, the brake key's, for "brake" alone; "ease off" (lift off and
+coast) is a bar, so that a participant who reads the sign as a key does not brake when the
+engine's drag is all the advice needs (docs/design.md §11.5)."""
+CUE_CAPTIONS = {"ease off": "lift off and coast", "brake": "press the brake"}
 HELP_LINES = ("Up / W: throttle", "Down / S: brake", "P: pause", "H: this help", "Esc: end the session",
               "The orange marker is the speed advised a moment ahead.",
-              "Keep the needle inside its orange band, and follow the cue.")
+              "Keep the needle inside its orange band, and follow the cue.",
+              "EASE OFF: lift off and coast.  BRAKE: brake.")
 VIEW_BEHIND_M, VIEW_AHEAD_M = 40.0, 260.0
 GAUGE_MAX_KMH = 90.0
 BAND_ALPHA = 130
@@ -274,9 +281,11 @@ class Hud:
             self.text("no advice in this block", "normal", DIM, centre=(cx, cy))
             return
         colour = CUE_COLOURS[d.cue]
-        symbol = {"accelerate": "^", "hold": "=", "ease off": "v"}[d.cue]
+        symbol = CUE_SYMBOLS[d.cue]
         self.text(symbol, "huge", colour, centre=(cx, cy - 36))
         self.text(d.cue.upper(), "large", colour, centre=(cx, cy + 30))
+        if d.cue in CUE_CAPTIONS:
+            self.text(CUE_CAPTIONS[d.cue], "normal", colour, centre=(cx, cy + 72))
 
     def _light_panel(self, d: Display) -> None:
         cx, cy = int(self.width * 0.80), int(self.height * 0.70)

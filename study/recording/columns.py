@@ -56,7 +56,8 @@ BEH_COLUMN_DESCRIPTIONS = {
                               "Units": "m/s"},
     "preview_s": {"Description": "how far ahead the advised speed looks (n/a for legacy advice)", "Units": "s"},
     "cue": {"Description": "the HUD's cue at the step's first frame (n/a without advice)",
-            "Levels": {"accelerate": "accelerate", "hold": "hold the speed", "ease off": "ease off"}},
+            "Levels": {"accelerate": "accelerate", "hold": "hold the speed", "ease off": "lift off and coast",
+                       "brake": "brake"}},
     "residual_mps2": {"Description": "applied control against the driver's identified response "
                                      "(the error for legacy advice)", "Units": "m/s^2"},
     "saturated": {"Description": "whether the residual lies outside the learner's bins",

@@ -3,7 +3,7 @@
 The ``drivermodel`` drivers read the advised acceleration itself. A participant cannot.
 They see the HUD, a :class:`study.lab.display.Display` rounded as drawn: the speed in
 whole km/h, the advised-speed marker (looking ``preview_s`` ahead) and its tolerance
-band, the cue (accelerate, hold, ease off), the light's colour, whole-second countdown
+band, the cue (accelerate, hold, ease off, brake), the light's colour, whole-second countdown
 and whole-metre distance, and their own pedal bars. They act on it late, through the
 keys or pedals a person uses. The participants here perceive only that display,
 ``delay_s`` after it was drawn (they keep the displays they were shown, with their
@@ -26,8 +26,8 @@ driver who lags, quantises and reads the advice as a person would:
 - ``perfect``: applies the advice exactly per control step. It is the lab's ideal
   reference and the only one that reads ``advised_mps2``.
 
-Both HUD participants use the cue as a person does (never accelerate on "ease off",
-never brake on "accelerate"), accelerate no harder than is comfortable, drive at a
+Both HUD participants use the cue as a person does (never accelerate on "ease off" or
+"brake", never brake on "accelerate"), accelerate no harder than is comfortable, drive at a
 speed of their own in a block without advice, and obey the light from what is drawn
 (:class:`LightRule`). On red, when at the speed they read they would reach the stop line
 before it turns green, they stop ``stop_margin_m`` before it, braking once the stop

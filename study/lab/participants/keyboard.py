@@ -12,6 +12,7 @@ from dataclasses import asdict
 
 from sim.params import KMH_PER_MPS, VehicleParams
 from sim.vehicle import resistance_mps2
+from study.lab.cue import SLOWING
 from study.lab.display import Display
 from study.lab.inputs import FrameInput, KeyboardInput, Pedals
 from study.lab.participants.params import KeyboardParticipantParams, check_error_scale, scale_described
@@ -84,8 +85,12 @@ class KeyboardParticipant:
         Up below the band (or on "accelerate" inside it) until ``hysteresis_kmh`` back
         inside, but not while the needle rises faster than ``comfort_accel_mps2``; Down
         above the band by ``brake_margin_kmh`` until back inside it. Stopping for a
-        light they hold their approach speed (:func:`approach_band_kmh`); braking for it
-        (once faster than :meth:`LightRule.stop_speed_kmh`), never Up, and Down while
+        light they hold their approach speed (:func:`approach_band_kmh`) and, as the
+        pedal participant does, no longer take "accelerate" (they do not speed up
+        towards a light they have decided to stop at: taking it up to their approach
+        band's top, they overshot it with each pulse and braked back down, hundreds of
+        metres before a green they would not make; docs/design.md §11.1); braking for
+        it (once faster than :meth:`LightRule.stop_speed_kmh`), never Up, and Down while
         faster than that speed.
         """
         up, down = self.keys
@@ -93,11 +98,12 @@ class KeyboardParticipant:
         if d is not None:
             p, v, cue, f = self.params, d.speed_kmh, d.cue, self.error_scale
             low, high = self._band(d, stopping)
+            urged = cue == "accelerate" and not stopping  # no speeding up towards a light they stop for
             if up:
-                want_up = v < low + f * p.hysteresis_kmh or cue == "accelerate"
+                want_up = v < low + f * p.hysteresis_kmh or urged
             else:
-                want_up = v < low or (cue == "accelerate" and v <= high)
-            want_up = want_up and cue != "ease off" and self._accelerating_mps2() < p.comfort_accel_mps2
+                want_up = v < low or (urged and v <= high)
+            want_up = want_up and cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2
             want_down = (v > high if down else v > high + f * p.brake_margin_kmh) and cue != "accelerate"
             if self.braking:
                 cap = self.light.stop_speed_kmh(d)
@@ -127,7 +133,7 @@ class KeyboardParticipant:
         low, high = self._band(d, stopping)
         ahead = v + p.lead_s * self.needle_kmh_per_s()
         tap = None
-        if ahead < low and d.cue != "ease off" and self._accelerating_mps2() < p.comfort_accel_mps2:
+        if ahead < low and d.cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2:
             tap = "up"
         elif ahead > high and d.cue != "accelerate" and (d.throttle > 0
                                                            or v > high + self.error_scale * p.brake_margin_kmh):

@@ -8,6 +8,7 @@ import numpy as np
 
 from sim.params import KMH_PER_MPS, VehicleParams
 from sim.vehicle import resistance_mps2
+from study.lab.cue import SLOWING
 from study.lab.display import Display
 from study.lab.inputs import FrameInput, Pedals, pedals_for
 from study.lab.participants.params import PedalParticipantParams, check_error_scale, scale_described
@@ -84,7 +85,7 @@ class PedalParticipant:
         v = d.speed_kmh
         error_kmh = aim - v + max(low - v, 0.0) - max(v - high, 0.0)  # twice as firm outside the band
         net = min(max(p.gain_per_s * error_kmh / KMH_PER_MPS, -p.comfort_decel_mps2), p.comfort_accel_mps2)
-        if d.cue == "ease off":
+        if d.cue in SLOWING:
             net = min(net, 0.0)
         elif d.cue == "accelerate" and not stopping:
             net = max(net, 0.0)
