@@ -15,7 +15,8 @@ the online estimate Q-hat against the driver's true chain (with the legacy advic
 paper's bins, on which that chain is defined). ``frames`` runs that protocol in real time,
 with the default protocol's planner settings it lacks added (the advice-change and
 time-gap terms), its fuel count (``fuel_count_s``, before the personalised block) and its
-look past the next light (``look_past_s``), a synthetic keyboard participant at the HUD
+look past the next light (``look_past_s``) and its marker share (``marker_share``), a
+synthetic keyboard participant at the HUD
 and the followable advice, its block durations scaled to ``--duration`` seconds in all
 (600: as written), and prints the
 frame-interval percentiles, dropped frames and late solves (the target: p99 <= 20 ms,
@@ -127,12 +128,14 @@ def frames(duration_s: float, advice: str = "followable") -> None:
         added = tuple(x for x in default.planner_settings
                       if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
         protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s,
-                                 keys={"fuel_count_s": default.fuel_count_s, "look_past_s": default.look_past_s})
+                                 keys={"fuel_count_s": default.fuel_count_s, "look_past_s": default.look_past_s,
+                                       "marker_share": default.marker_share})
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     advice, "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
               f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)};"
-              f" its fuel count, fuel_count_s = {default.fuel_count_s:g}; look_past_s = {default.look_past_s:g}")
+              f" its fuel count, fuel_count_s = {default.fuel_count_s:g}; look_past_s = {default.look_past_s:g};"
+              f" marker_share = {default.marker_share:g}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):

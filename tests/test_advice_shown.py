@@ -93,3 +93,35 @@ def test_the_legacy_cue_says_brake_only_where_the_advice_itself_brakes():
     assert advice.cue_at(shown, 10.0, 0.0, 0.0) == "brake"
     shown = advice.begin_step(-0.1, cruising_plan(0.0, 10.0), 10.0, 0.0)  # within the drag: lift off
     assert advice.cue_at(shown, 10.0, 0.2, 0.0) == "ease off"
+
+
+@pytest.mark.parametrize("share", [0.25, 0.6, 1.0])
+def test_a_share_draws_the_followable_marker_that_share_of_the_way_from_the_needle_with_its_band(share):
+    plan = cruising_plan(0.0, 15.0)  # the plan's speed 2 s on: 15 m/s
+    full = AdviceShown("followable", 2.0, VEHICLE, 0.5).begin_step(0.0, plan, 12.0, 0.0)
+    shown = AdviceShown("followable", 2.0, VEHICLE, 0.5, share=share).begin_step(0.0, plan, 12.0, 0.0)
+    assert shown.speed_mps == pytest.approx(12.0 + share * 3.0)
+    moved = shown.speed_mps - full.speed_mps
+    assert (shown.band_low_mps, shown.band_high_mps) == pytest.approx((full.band_low_mps + moved,
+                                                                        full.band_high_mps + moved))
+
+
+def test_a_share_moves_with_the_needle_and_leaves_a_car_on_the_plan_inside_the_band():
+    advice = AdviceShown("followable", 2.0, VEHICLE, 0.5, share=0.5)
+    advice.begin_step(0.0, cruising_plan(0.0, 15.0), 15.0, 0.0)
+    for speed in (10.0, 15.0, 18.0):
+        shown = advice.at(0.25, speed)
+        assert shown.speed_mps == pytest.approx(speed + 0.5 * (15.0 - speed))
+    assert advice.at(0.25, 15.0).band_low_mps < 15.0 < advice.at(0.25, 15.0).band_high_mps
+
+
+def test_the_legacy_marker_ignores_the_share():
+    plain = AdviceShown("legacy", 2.0, VEHICLE, 0.5).begin_step(1.0, cruising_plan(0.0, 10.0), 10.0, 0.0)
+    shared = AdviceShown("legacy", 2.0, VEHICLE, 0.5, share=0.5).begin_step(1.0, cruising_plan(0.0, 10.0), 10.0, 0.0)
+    assert shared == plain
+
+
+@pytest.mark.parametrize("share", [0.0, -0.5, 1.5])
+def test_a_share_outside_zero_to_one_is_refused(share):
+    with pytest.raises(ValueError, match="share"):
+        AdviceShown("followable", 2.0, VEHICLE, 0.5, share=share)

@@ -35,6 +35,7 @@ import numpy as np
 from drivermodel.excitation import Multisine
 from sim.messages import Plan
 from sim.params import VehicleParams
+from sim.validation import require
 from sim.vehicle import speed_after_holding_mps
 from study.lab.cue import Cue, ease_off_or_brake, legacy_cue
 from study.lab.preview import Preview, advice_preview, planned_marker
@@ -76,6 +77,20 @@ def lowered_by_cap(plan: Plan, time_s: float, cut_mps2: float, step_s: float) ->
                 advised_speeds_mps=lower(plan.advised_speeds_mps))
 
 
+def drawn_share(preview: Preview, speed_mps: float, share: float) -> Preview:
+    """``preview`` drawn ``share`` of the way from the needle at ``speed_mps`` to its marker, the
+    band moved with the marker (clamped at 0).
+
+    A marker the plan's speed ``preview_s`` ahead asks a person to close the whole gap in
+    that time; drawn nearer the needle it asks them to close it at ``share`` of that rate,
+    the gain a flight director lowers for a pilot who would otherwise overshoot
+    (docs/design.md §11.5)."""
+    marker = max(speed_mps + share * (preview.speed_mps - speed_mps), 0.0)
+    moved = marker - preview.speed_mps
+    return Preview(marker, max(preview.band_low_mps + moved, 0.0), max(preview.band_high_mps + moved, marker),
+                   preview.preview_s)
+
+
 class AdviceShown:
     """The advice of one block as the HUD shows it.
 
@@ -90,12 +105,17 @@ class AdviceShown:
         The control step (the legacy marker's look-ahead).
     excitation : Multisine, optional
         A known signal added to the marker, held inside its band (docs/design.md §11.8).
+    share : float
+        The followable marker is drawn this share, in (0, 1], of the way from the needle
+        to the plan's speed ``preview_s`` ahead, its band carried along (1: the plan's
+        speed; docs/design.md §11.5).
     """
 
     def __init__(self, mode: str, preview_s: float, vehicle: VehicleParams, step_s: float,
-                 excitation: Multisine | None = None):
+                 excitation: Multisine | None = None, share: float = 1.0):
+        require(0 < share <= 1, "share", "a share in (0, 1]", share)
         self.mode, self.preview_s, self.vehicle, self.step_s = mode, preview_s, vehicle, step_s
-        self.excitation = excitation
+        self.excitation, self.share = excitation, share
         self.cue = Cue()
         self.control: float | None = None
         self.plan: Plan | None = None
@@ -130,15 +150,18 @@ class AdviceShown:
                         np.array([control_mps2]), advised_speeds_mps=np.array([ahead, ahead])
                         if self.mode == "planned" else None)
         self.plan = plan
-        return self.at(time_s)
+        return self.at(time_s, speed_mps)
 
-    def at(self, time_s: float) -> Shown:
-        """The marker (and band) at ``time_s``: the followable one moves with the frame's time."""
+    def at(self, time_s: float, speed_mps: float) -> Shown:
+        """The marker (and band) at ``time_s`` with the car at ``speed_mps``: the followable one
+        moves with the frame's time (and, at a ``share`` below 1, with the needle)."""
         if self.control is None:
             return Shown()
         if self.mode != "legacy":
             shown = advice_preview if self.mode == "followable" else planned_marker
             p = shown(self.plan, time_s, self.preview_s)
+            if self.mode == "followable" and self.share != 1.0:
+                p = drawn_share(p, speed_mps, self.share)
             speed = p.speed_mps
             if self.excitation is not None:
                 speed = min(max(speed + self.excitation_at(time_s), p.band_low_mps), p.band_high_mps)

@@ -160,6 +160,8 @@ class CountSetting:
     look_past_s : float
         As the block's planner looks past a green it is about to cross
         (``sim.lights.Road.light_to_plan_for``; 0: never).
+    marker_share : float
+        As the block's HUD draws the followable marker (``AdviceShown``'s ``share``).
     """
 
     spec: PlannerSpec
@@ -169,6 +171,7 @@ class CountSetting:
     preview_s: float
     duration_s: float
     look_past_s: float = 0.0
+    marker_share: float = 1.0
 
     @cached_property
     def world(self):
@@ -227,7 +230,7 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
     s, v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
     start, fuel_ml, applied = s, 0.0, None
     road = Road(world.road, setting.spec.seed, s + 40.0 * setting.duration_s + 2e3)
-    shown = AdviceShown(setting.advice, setting.preview_s, vp, dt)
+    shown = AdviceShown(setting.advice, setting.preview_s, vp, dt, share=setting.marker_share)
     lead = LeadCar(setting.lead_scenario, s, v, setting.lead_gap_m) if setting.lead_gap_m > 0 else None
     for k in range(steps):
         t = k * dt
@@ -246,7 +249,7 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
             lead.advise(road, k, t, dt)
         total = 0.0
         for i in range(samples):
-            marker = shown.at(t + i * h).speed_mps
+            marker = shown.at(t + i * h, v).speed_mps
             uf = clip_control(float(resistance_mps2(v, vp)) + tracker.net_mps2(marker, v), vp)
             fuel_ml += fuel_rate_mlps(v, uf, vp, fp, SCALAR) * h
             s, v = vehicle_step(s, v, uf, h, vp, SCALAR)

@@ -92,6 +92,9 @@ class LiveSettings:
         The planner's observations carry the SPaT of the light after the next once the car
         will have crossed the next one's green within this long (``Road.light_to_plan_for``;
         0: always the next light's). The HUD shows the next light, always.
+    marker_share : float
+        The followable marker is drawn this share of the way from the needle to the plan's
+        speed ahead (``study.lab.advice_shown.AdviceShown``; 1: the plan's speed).
     fuel_count_s : float
         Before a personalised block, how much of it the participant, as their own tracking
         of the marker predicts them, drives under each model, for the gate's fuel count
@@ -120,6 +123,7 @@ class LiveSettings:
     excitation_in_blocks: bool = False
     fuel_count_s: float = 0.0
     look_past_s: float = 0.0
+    marker_share: float = 1.0
 
     @classmethod
     def for_protocol(cls, protocol, **choices) -> "LiveSettings":
@@ -128,7 +132,7 @@ class LiveSettings:
         return cls(population_profile=protocol.population_profile, planner_settings=protocol.planner_settings,
                    advice=protocol.advice, preview_s=protocol.preview_s, excitation_mps=protocol.excitation_mps,
                    excitation_in_blocks=protocol.excitation_in_blocks, fuel_count_s=protocol.fuel_count_s,
-                   look_past_s=protocol.look_past_s, **choices)
+                   look_past_s=protocol.look_past_s, marker_share=protocol.marker_share, **choices)
 
     @property
     def plan_settings(self) -> tuple[str, ...]:
@@ -221,7 +225,8 @@ class BlockDrive:
         excited = settings.advice == "planned" and settings.excitation_mps > 0 and self.advising and \
             (practice or settings.excitation_in_blocks)
         excitation = Multisine(settings.excitation_mps, seed=block.seed) if excited else None
-        self.shown = AdviceShown(settings.advice, settings.preview_s, self.vp, self.step_s, excitation)
+        self.shown = AdviceShown(settings.advice, settings.preview_s, self.vp, self.step_s, excitation,
+                                 settings.marker_share)
         logged = excited or (practice and self.advising and settings.advice == "followable")
         self.tracking = TrackingLog(excitation, self.frame_s, self.vp) if logged else None
 
@@ -244,7 +249,8 @@ class BlockDrive:
         """The gate's fuel count for this block (:mod:`study.lab.fuel_count`), told to the learner and recorded."""
         learner = self.learning.learner
         setting = CountSetting(spec, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
-                               min(self.settings.fuel_count_s, self.block.duration_s), self.settings.look_past_s)
+                               min(self.settings.fuel_count_s, self.block.duration_s), self.settings.look_past_s,
+                               self.settings.marker_share)
         count = count_fuel(setting, learner.personal_model(), learner.planned_response, learner.tracking_model)
         learner.record_fuel_count(count.passed)
         self.learning.fuel_count = count.to_json()
@@ -444,7 +450,7 @@ class BlockDrive:
 
     def _draw(self) -> None:
         """Draw the frame; the cue of the step's first frame goes into its row."""
-        shown = self.shown.at(self.t)
+        shown = self.shown.at(self.t, self.v)
         cue = self.shown.cue_at(shown, self.v, self.uf, self.t)
         if self.step_state is not None:
             self.step_state.setdefault("cue", cue)

@@ -129,6 +129,10 @@ class Protocol:
         next one's green within this long (s, at most :data:`MAX_LOOK_PAST_S`; 0: always the
         next light, as the paper does; ``sim.lights.Road.light_to_plan_for``, docs/design.md
         §3.4).
+    marker_share : float
+        The followable marker is drawn this share, in (0, 1], of the way from the needle to
+        the plan's speed ``preview_s`` ahead, its band carried along (1: the plan's speed
+        itself; docs/design.md §11.5).
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -151,6 +155,7 @@ class Protocol:
     excitation_in_blocks: bool = False
     fuel_count_s: float = 0.0
     look_past_s: float = 0.0
+    marker_share: float = 1.0
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -167,6 +172,7 @@ class Protocol:
                 f"a duration in [0, {MAX_FUEL_COUNT_S:g}] s", self.fuel_count_s)
         require(0 <= self.look_past_s <= MAX_LOOK_PAST_S, "look_past_s", f"a duration in [0, {MAX_LOOK_PAST_S:g}] s",
                 self.look_past_s)
+        require(0 < self.marker_share <= 1, "marker_share", "a share in (0, 1]", self.marker_share)
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)
