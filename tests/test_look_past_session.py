@@ -51,12 +51,19 @@ def test_without_a_look_past_the_planner_is_told_the_next_light(tmp_path, monkey
     assert all(obs.spat.light == light.index for obs, light in seen)  # ... planned towards the next light
 
 
-def test_a_negative_look_past_is_refused_naming_the_protocol_and_field(tmp_path, capsys):
+def refusal_of(protocol_text: str, tmp_path, capsys) -> str:
+    """The one line a headless session prints refusing a protocol ``p.toml`` of this text
+    (checked: exit status 2, one line, nothing recorded)."""
     protocol = tmp_path / "p.toml"
-    protocol.write_text(PROTOCOL.format(look=-1.0))
+    protocol.write_text(protocol_text)
     status = main(["session", "--participant", "P02", "--headless", "--synthetic", "pedal", "--protocol",
                    str(protocol), "--out", str(tmp_path / "out")])
     error = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(error) == 1
-    assert "p.toml" in error[0] and "look_past_s" in error[0] and "[0, 10]" in error[0]
     assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*_beh.tsv"))
+    return error[0]
+
+
+def test_a_negative_look_past_is_refused_naming_the_protocol_and_field(tmp_path, capsys):
+    error = refusal_of(PROTOCOL.format(look=-1.0), tmp_path, capsys)
+    assert "p.toml" in error and "look_past_s" in error and "[0, 10]" in error

@@ -5,6 +5,7 @@ import csv
 import pytest
 
 from study.cli import main
+from tests.test_look_past_session import refusal_of
 
 PROTOCOL = ('counterbalance = "fixed"\nmarker_share = {share}\n'
             '[practice]\nname = "practice"\ncondition = "passive"\nseed = 100\nduration_s = 5.0\n'
@@ -33,11 +34,5 @@ def test_the_first_marker_is_drawn_the_share_of_the_way_from_the_needle_to_the_p
 
 @pytest.mark.parametrize("share", [0.0, 1.5])
 def test_a_marker_share_outside_zero_to_one_is_refused_naming_the_protocol_and_field(tmp_path, capsys, share):
-    protocol = tmp_path / "p.toml"
-    protocol.write_text(PROTOCOL.format(share=share))
-    status = main(["session", "--participant", "P02", "--headless", "--synthetic", "pedal", "--protocol",
-                   str(protocol), "--out", str(tmp_path / "out")])
-    error = capsys.readouterr().err.strip().splitlines()
-    assert status == 2 and len(error) == 1
-    assert "p.toml" in error[0] and "marker_share" in error[0] and "(0, 1]" in error[0]
-    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").rglob("*_beh.tsv"))
+    error = refusal_of(PROTOCOL.format(share=share), tmp_path, capsys)
+    assert "p.toml" in error and "marker_share" in error and "(0, 1]" in error
