@@ -174,9 +174,11 @@ def test_the_keyboard_relay_takes_accelerate_inside_the_band_but_not_towards_a_l
     free = dataclasses.replace(urged, light_phase="none", light_countdown_s=None, light_distance_m=None)
     pressed = {}
     for name, shown in (("stopping", urged), ("free", free)):
-        source = make_participant("keyboard", number, "ramp", VEHICLE)
-        pressed[name] = [source.read(FrameInput(k, k * FRAME_S, FRAME_S, 0, False, 0.0, 0.0, shown)) and source.keys[0]
-                         for k in range(120)]
+        source, ups = make_participant("keyboard", number, "ramp", VEHICLE), []
+        for k in range(120):
+            source.read(FrameInput(k, k * FRAME_S, FRAME_S, 0, False, 0.0, 0.0, shown))
+            ups.append(source.keys[0])  # Up held after this read
+        pressed[name] = ups
     assert any(pressed["free"]) and not any(pressed["stopping"])
 
 

@@ -41,7 +41,7 @@ CUE_CAPTIONS = {"ease off": "lift off and coast", "brake": "press the brake"}
 HELP_LINES = ("Up / W: throttle", "Down / S: brake", "P: pause", "H: this help", "Esc: end the session",
               "The orange marker is the speed advised a moment ahead.",
               "Keep the needle inside its orange band, and follow the cue.",
-              "EASE OFF: lift off and coast.  BRAKE: brake.")
+              "  ".join(f"{cue.upper()}: {caption}." for cue, caption in CUE_CAPTIONS.items()))
 VIEW_BEHIND_M, VIEW_AHEAD_M = 40.0, 260.0
 GAUGE_MAX_KMH = 90.0
 BAND_ALPHA = 130
