@@ -2,7 +2,7 @@
 
 Run:
   python bench/session.py personalisation [--driver heavy-footed]        # fast, headless
-  python bench/session.py frames [--duration 600] [--advice A]          # real time, headless
+  python bench/session.py frames [--duration 600] [--advice A] [--plan-trace S]  # real time, headless
   python bench/session.py population [--participants 12] [--duration S] [--jobs 2] [--kinds keyboard,pedal]
                                      [--keyboard-modes ramp,lever] [--advice legacy,followable,planned] [--json FILE]
   python bench/session.py advice-change [--weights 0,1,4] [--participants 6] [--duration S] [--jobs 2] [--json FILE]
@@ -122,20 +122,22 @@ def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float 
     return Path(target)
 
 
-def frames(duration_s: float, advice: str = "followable") -> None:
+def frames(duration_s: float, advice: str = "followable", plan_trace_s: float | None = None) -> None:
     with tempfile.TemporaryDirectory() as out:
         default = load_protocol("default")  # the lab's planner (its advice-change and time-gap terms) and fuel count
         added = tuple(x for x in default.planner_settings
                       if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
         protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s,
                                  keys={"fuel_count_s": default.fuel_count_s, "look_past_s": default.look_past_s,
-                                       "marker_share": default.marker_share})
+                                       "marker_share": default.marker_share,
+                                       "plan_trace_s": default.plan_trace_s if plan_trace_s is None else plan_trace_s})
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     advice, "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
               f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)};"
               f" its fuel count, fuel_count_s = {default.fuel_count_s:g}; look_past_s = {default.look_past_s:g};"
-              f" marker_share = {default.marker_share:g}")
+              f" marker_share = {default.marker_share:g};"
+              f" plan_trace_s = {default.plan_trace_s if plan_trace_s is None else plan_trace_s:g}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):
@@ -245,6 +247,8 @@ def parser() -> argparse.ArgumentParser:
                    help="the whole session's length (s, default 600)")
     q.add_argument("--advice", choices=pop.ADVICES, default="followable",
                    help="the advice shown (default followable; planned plans the drawn markers)")
+    q.add_argument("--plan-trace", type=_positive(float, 5, "seconds"), default=None,
+                   help="draw the plan's trace this far ahead (default: the default protocol's plan_trace_s)")
     for name, default_n in (("population", 12), ("advice-change", 6)):
         q = sub.add_parser(name)
         q.add_argument("--participants", type=_positive(int, 99, "a whole number"), default=default_n,
@@ -276,7 +280,7 @@ if __name__ == "__main__":
     if args.what == "personalisation":
         personalisation(args.driver)
     elif args.what == "frames":
-        frames(args.duration, args.advice)
+        frames(args.duration, args.advice, args.plan_trace)
     elif args.what == "population":
         population(args)
     elif args.what == "speed":

@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import pygame
 import pytest
 
 from study.lab.cue import CUES
@@ -76,6 +77,18 @@ def test_a_light_beyond_the_road_strip_stays_visible_as_an_arrow_with_its_distan
     assert LIGHT_COLOURS["red"] in edge
     hud.draw(BANDED)  # in view: the stop line's own countdown above the road
     assert "12 s" in drawn_words
+
+
+@pytest.mark.parametrize("ahead_m", [150.0, 255.0], ids=["mid-strip", "at the strip's right edge"])
+def test_a_lights_countdown_is_drawn_beside_its_circle_not_over_it(hud, monkeypatch, ahead_m):
+    rects, text = {}, hud.text
+    monkeypatch.setattr(hud, "text", lambda w, *a, **k: rects.setdefault(w, text(w, *a, **k)))
+    hud.draw(dataclasses.replace(BANDED, light_position_m=BANDED.position_m + ahead_m))
+    metres = hud.width / 300.0  # the strip shows 40 m behind the car and 260 m ahead
+    x = int((ahead_m + 40.0) * metres)
+    circle = pygame.Rect(x - 16, hud.road_top - 38, 32, 32)
+    label = rects["12 s"]
+    assert not label.colliderect(circle) and label.right <= hud.width
 
 
 def pixel(hud, kmh: float):

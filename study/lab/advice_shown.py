@@ -38,7 +38,7 @@ from sim.params import VehicleParams
 from sim.validation import require
 from sim.vehicle import speed_after_holding_mps
 from study.lab.cue import Cue, ease_off_or_brake, legacy_cue
-from study.lab.preview import Preview, advice_preview, planned_marker
+from study.lab.preview import Preview, advice_preview, plan_trace, planned_marker
 
 
 @dataclass(frozen=True)
@@ -167,6 +167,22 @@ class AdviceShown:
                 speed = min(max(speed + self.excitation_at(time_s), p.band_low_mps), p.band_high_mps)
             return Shown(speed, p.band_low_mps, p.band_high_mps, p.preview_s)
         return Shown(self.legacy_speed_mps)
+
+    def trace_at(self, time_s: float, speed_mps: float, span_s: float) -> tuple[float, ...] | None:
+        """The plan's speeds over the next ``span_s`` as the HUD traces them (``None``: no trace).
+
+        The plan in use (lowered by the cap's cut, as the marker is), at
+        :data:`study.lab.preview.TRACE_POINTS` evenly spaced times from now
+        (:func:`study.lab.preview.plan_trace`); the followable advice's drawn, like its
+        marker, ``share`` of the way from the needle, so that the trace passes through the
+        marker ``preview_s`` ahead. The legacy advice has no plan to trace.
+        """
+        if self.control is None or self.mode == "legacy" or span_s <= 0:
+            return None
+        speeds = plan_trace(self.plan, time_s, span_s)
+        if self.mode == "followable":
+            speeds = np.maximum(speed_mps + self.share * (speeds - speed_mps), 0.0)
+        return tuple(float(x) for x in speeds)
 
     def excitation_at(self, time_s: float) -> float:
         """The known signal added to the marker at ``time_s`` (0 without one or without advice)."""

@@ -35,6 +35,11 @@ class Display:
         The pedal bars, each in [0, 1].
     paused : bool
         A pause or device-lost panel covers the screen.
+    plan_trace_kmh : tuple of int or None
+        The plan's speeds traced over the next ``plan_trace_s``, evenly spaced from now
+        (``None``: no trace drawn).
+    plan_trace_s : float or None
+        How far ahead the trace reaches (``None`` without a trace).
     """
 
     speed_kmh: int
@@ -49,3 +54,5 @@ class Display:
     throttle: float = 0.0
     brake: float = 0.0
     paused: bool = False
+    plan_trace_kmh: tuple[int, ...] | None = None
+    plan_trace_s: float | None = None

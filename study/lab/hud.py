@@ -5,7 +5,8 @@ One frame shows: the road strip with the car, the car ahead and the upcoming lig
 light beyond the strip's view is an arrow at its right edge with both); a speedometer
 with the advised-speed marker, its label ("advised 45 km/h in 2 s") and, for the
 followable advice, the tolerance band as a translucent arc around the marker
-(docs/design.md §11.5); the cue (accelerate, hold, ease off or brake); the trip's fuel economy;
+(docs/design.md §11.5); the cue (accelerate, hold, ease off or brake); when the protocol
+asks for it, a short trace of the speeds the plan asks for; the trip's fuel economy;
 the pedals. Overlays: help, fading notifications, pause, instruction and end-of-block
 screens. Fonts are pygame's bundled default font, so no system font is needed.
 
@@ -49,6 +50,8 @@ BAND_ALPHA = 130
 BAND_INNER_PX, BAND_OUTER_PX = 3, 24
 """The band's arc, in pixels outside the dial's radius (the dial's ticks are inside it)."""
 MARKER_INNER_PX, MARKER_OUTER_PX, MARKER_WIDTH_PX = -26, 30, 12
+TRACE_RANGE_KMH = 15.0
+"""The plan's trace spans this much either side of the needle's speed (beyond, it runs along the edge)."""
 
 
 def nearest_whole(x: float) -> int:
@@ -110,6 +113,8 @@ class HudState:
     advised_band_high_mps: float | None = None
     preview_s: float | None = None
     cue: str | None = None
+    plan_trace_mps: tuple[float, ...] | None = None
+    plan_trace_s: float | None = None
     throttle: float = 0.0
     brake: float = 0.0
     position_m: float = 0.0
@@ -135,7 +140,9 @@ class HudState:
             speed_kmh=kmh(self.speed_mps), advised_kmh=kmh(self.advised_speed_mps),
             band_low_kmh=kmh(self.advised_band_low_mps) if banded else None,
             band_high_kmh=kmh(self.advised_band_high_mps) if banded else None,
-            preview_s=self.preview_s, cue=self.cue, light_phase=self.light_phase,
+            preview_s=self.preview_s, cue=self.cue,
+            plan_trace_kmh=None if self.plan_trace_mps is None else tuple(kmh(x) for x in self.plan_trace_mps),
+            plan_trace_s=None if self.plan_trace_mps is None else self.plan_trace_s, light_phase=self.light_phase,
             light_countdown_s=None if self.light_countdown_s is None else countdown_whole_s(self.light_countdown_s),
             light_distance_m=None if self.light_position_m is None else
             max(nearest_whole(self.light_position_m - self.position_m), 0),
@@ -183,6 +190,7 @@ class Hud:
         self._road(state, shown)
         self._speedometer(shown)
         self._cue(shown)
+        self._plan_trace(shown)
         self._light_panel(shown)
         self._pedals(shown)
         self._notifications(state)
@@ -219,8 +227,10 @@ class Hud:
             x = x_of(s.light_position_m)
             pygame.draw.rect(self.screen, colour, (x - 4, top, 8, height))
             pygame.draw.circle(self.screen, colour, (x, top - 22), 16)
-            if countdown:
-                self.text(countdown, "normal", colour, centre=(min(x + 52, self.width - 36), top - 22))
+            if countdown and x + 52 <= self.width - 36:  # right of the light, or left of it at the strip's edge
+                self.text(countdown, "normal", colour, centre=(x + 52, top - 22))
+            elif countdown:
+                self.text(countdown, "normal", colour, midright=(x - 24, top - 22))
         elif d.light_distance_m is not None:  # beyond the view: an arrow at the right edge
             self._light_arrow(colour, f"{d.light_distance_m} m" + (f"  {countdown}" if countdown else ""))
         lane_y = top + height // 2 + (height // 2 - car_height) // 2
@@ -286,6 +296,25 @@ class Hud:
         self.text(d.cue.upper(), "large", colour, centre=(cx, cy + 30))
         if d.cue in CUE_CAPTIONS:
             self.text(CUE_CAPTIONS[d.cue], "normal", colour, centre=(cx, cy + 72))
+
+    def _plan_trace(self, d: Display) -> None:
+        """The plan's speeds ahead: a line from now (left) to ``plan_trace_s`` on (right), on a
+        fixed scale of ±``TRACE_RANGE_KMH`` about the needle (a white dot), so that its slope
+        reads the same on every frame."""
+        if d.plan_trace_kmh is None:
+            return
+        w, h = int(self.width * 0.26), int(self.height * 0.17)
+        left, top = (self.width - w) // 2, int(self.height * 0.76)
+        pygame.draw.rect(self.screen, DIM, (left, top, w, h), 1)
+        mid = top + h / 2
+        y_of = lambda kmh: mid - max(-1.0, min(1.0, (kmh - d.speed_kmh) / TRACE_RANGE_KMH)) * (h / 2 - 4)
+        n = len(d.plan_trace_kmh)
+        points = [(left + 4 + (w - 8) * i / (n - 1), y_of(kmh)) for i, kmh in enumerate(d.plan_trace_kmh)]
+        pygame.draw.lines(self.screen, ADVICE, False, points, 4)
+        pygame.draw.circle(self.screen, TEXT, (left + 4, int(mid)), 6)
+        self.text(f"the plan, next {d.plan_trace_s:g} s", "small", ADVICE, centre=(self.width // 2, top - 14))
+        self.text(f"+{TRACE_RANGE_KMH:g}", "small", DIM, midright=(left - 6, top + 10))
+        self.text(f"-{TRACE_RANGE_KMH:g} km/h", "small", DIM, midright=(left - 6, top + h - 10))
 
     def _light_panel(self, d: Display) -> None:
         cx, cy = int(self.width * 0.80), int(self.height * 0.70)

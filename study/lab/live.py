@@ -95,6 +95,9 @@ class LiveSettings:
     marker_share : float
         The followable marker is drawn this share of the way from the needle to the plan's
         speed ahead (``study.lab.advice_shown.AdviceShown``; 1: the plan's speed).
+    plan_trace_s : float
+        The HUD draws the plan's speeds over the next this long (0: no trace;
+        :meth:`study.lab.advice_shown.AdviceShown.trace_at`).
     fuel_count_s : float
         Before a personalised block, how much of it the participant, as their own tracking
         of the marker predicts them, drives under each model, for the gate's fuel count
@@ -124,6 +127,7 @@ class LiveSettings:
     fuel_count_s: float = 0.0
     look_past_s: float = 0.0
     marker_share: float = 1.0
+    plan_trace_s: float = 0.0
 
     @classmethod
     def for_protocol(cls, protocol, **choices) -> "LiveSettings":
@@ -132,7 +136,8 @@ class LiveSettings:
         return cls(population_profile=protocol.population_profile, planner_settings=protocol.planner_settings,
                    advice=protocol.advice, preview_s=protocol.preview_s, excitation_mps=protocol.excitation_mps,
                    excitation_in_blocks=protocol.excitation_in_blocks, fuel_count_s=protocol.fuel_count_s,
-                   look_past_s=protocol.look_past_s, marker_share=protocol.marker_share, **choices)
+                   look_past_s=protocol.look_past_s, marker_share=protocol.marker_share,
+                   plan_trace_s=protocol.plan_trace_s, **choices)
 
     @property
     def plan_settings(self) -> tuple[str, ...]:
@@ -464,7 +469,8 @@ class BlockDrive:
             block=f"{self.block.name} ({self.block.condition})", condition=self.block.condition,
             remaining_s=self.block.duration_s - self.t, speed_mps=self.v, advised_speed_mps=shown.speed_mps,
             advised_band_low_mps=shown.band_low_mps, advised_band_high_mps=shown.band_high_mps,
-            preview_s=shown.preview_s, cue=cue,
+            preview_s=shown.preview_s, cue=cue, plan_trace_s=self.settings.plan_trace_s,
+            plan_trace_mps=self.shown.trace_at(self.t, self.v, self.settings.plan_trace_s),
             throttle=self.pedals.throttle if self.pedals else 0.0, brake=self.pedals.brake if self.pedals else 0.0,
             position_m=self.s, lead_position_m=self.lead.position_m if self.lead else None,
             light_position_m=spat.stop_line_m if spat else None, light_phase=str(spat.phase) if spat else "none",

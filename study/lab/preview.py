@@ -131,3 +131,22 @@ def _with_band(plan: Plan, at_s: float, speed: float, preview_s: float, min_half
         high = speed + float(np.interp(at_s, plan.times_s, plan.speed_high_mps)) - expected
     return Preview(speed_mps=speed, band_low_mps=max(min(low, speed - min_half_band_mps), 0.0),
                    band_high_mps=max(high, speed + min_half_band_mps), preview_s=float(preview_s))
+
+
+TRACE_POINTS = 11
+"""Points of the plan's trace (:func:`plan_trace`): every 0.5 s over the longest, 5 s."""
+
+
+def plan_trace(plan: Plan, now_s: float, span_s: float, points: int = TRACE_POINTS) -> np.ndarray:
+    """The speeds the plan asks for over the next ``span_s`` (docs/design.md §11.5).
+
+    At ``now_s + linspace(0, span_s, points)``, the plan's ``advised_speeds_mps`` where it
+    has them (the markers of the planned advice, or what a plan through a driver's response
+    asks for), else its expected speeds: the curve whose point ``preview_s`` ahead is the
+    followable marker, and whose first point is the planned marker. Linearly interpolated,
+    held beyond the plan's ends, clamped at 0.
+    """
+    require(math.isfinite(now_s), "now_s", "a finite time", now_s)
+    require(span_s > 0 and points >= 2, "span_s", "a duration > 0 over at least 2 points", span_s)
+    speeds = plan.speeds_mps if plan.advised_speeds_mps is None else plan.advised_speeds_mps
+    return np.maximum(np.interp(now_s + np.linspace(0.0, span_s, points), plan.times_s, speeds), 0.0)

@@ -15,9 +15,9 @@ protocol from TOML and checking it against scenarios and the planner is
 import re
 from dataclasses import dataclass
 
+from drivermodel.excitation import MAX_PEAK_MPS
 from sim.validation import require
 from study.errors import InputError
-from drivermodel.excitation import MAX_PEAK_MPS
 from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN
 from study.recording.bids import participant_label
 
@@ -44,6 +44,8 @@ PREVIEW_RANGE_S = (1.5, 3.0)
 """How far ahead the followable advice may look: past the ~1.2 s where preview stops
 helping a tracker, short enough that the plan's speed there still follows from what the
 driver does now."""
+MAX_PLAN_TRACE_S = 5.0
+"""The longest trace of the plan the HUD draws (s): the lab planner's horizon (10 steps of 0.5 s)."""
 
 
 @dataclass(frozen=True)
@@ -133,6 +135,10 @@ class Protocol:
         The followable marker is drawn this share, in (0, 1], of the way from the needle to
         the plan's speed ``preview_s`` ahead, its band carried along (1: the plan's speed
         itself; docs/design.md §11.5).
+    plan_trace_s : float
+        The HUD draws the speeds the plan asks for over the next this long, as a short trace
+        beside the cue (s, at most :data:`MAX_PLAN_TRACE_S`; 0: no trace; docs/design.md
+        §11.5). The legacy advice has no plan to draw.
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -156,6 +162,7 @@ class Protocol:
     fuel_count_s: float = 0.0
     look_past_s: float = 0.0
     marker_share: float = 1.0
+    plan_trace_s: float = 0.0
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -173,6 +180,8 @@ class Protocol:
         require(0 <= self.look_past_s <= MAX_LOOK_PAST_S, "look_past_s", f"a duration in [0, {MAX_LOOK_PAST_S:g}] s",
                 self.look_past_s)
         require(0 < self.marker_share <= 1, "marker_share", "a share in (0, 1]", self.marker_share)
+        require(0 <= self.plan_trace_s <= MAX_PLAN_TRACE_S, "plan_trace_s",
+                f"a duration in [0, {MAX_PLAN_TRACE_S:g}] s", self.plan_trace_s)
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)
