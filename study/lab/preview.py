@@ -30,6 +30,8 @@ ease off only 1 km/h (its hysteresis) inside the edges, which leaves a 4 km/h ho
 pedals; and 3 km/h covers the 2.2 km/h (0.6 m/s) that a steady error of 0.3 m/s² (the
 paper's outer bin) adds up to over the default 2 s preview."""
 MIN_HALF_BAND_MPS = MIN_HALF_BAND_KMH / KMH_PER_MPS
+TRACE_POINTS = 11
+"""Points of the plan's trace (:func:`plan_trace`): every 0.5 s over the longest, 5 s."""
 
 
 @dataclass(frozen=True)
@@ -131,10 +133,6 @@ def _with_band(plan: Plan, at_s: float, speed: float, preview_s: float, min_half
         high = speed + float(np.interp(at_s, plan.times_s, plan.speed_high_mps)) - expected
     return Preview(speed_mps=speed, band_low_mps=max(min(low, speed - min_half_band_mps), 0.0),
                    band_high_mps=max(high, speed + min_half_band_mps), preview_s=float(preview_s))
-
-
-TRACE_POINTS = 11
-"""Points of the plan's trace (:func:`plan_trace`): every 0.5 s over the longest, 5 s."""
 
 
 def plan_trace(plan: Plan, now_s: float, span_s: float, points: int = TRACE_POINTS) -> np.ndarray:
