@@ -2,6 +2,7 @@
 
 import contextlib
 import signal
+import threading
 
 
 class InputError(Exception):
@@ -40,12 +41,40 @@ def end_on_signals() -> None:
 
 
 def hold_ending_signals() -> None:
-    """Keep SIGTERM and SIGHUP from this process from now on (they stay pending).
+    """Ignore SIGTERM and SIGHUP from now on: for a command whose work is over.
 
-    For a command whose work is over: the interpreter's shutdown puts the default
-    handlers back, so a signal landing then killed the process with its own status, not
-    the command's (a run that had finished whole exited as killed)."""
-    signal.pthread_sigmask(signal.SIG_BLOCK, set(ENDING_SIGNALS))
+    The interpreter's shutdown puts the default handlers back (not an ignored signal's),
+    so a signal landing then killed the process with its own status, not the command's:
+    a run that had finished whole exited as killed. Ignoring is the process's; blocking
+    the signal, as this did first, is a thread's, and the signal still reached one of
+    the threads that numpy's BLAS and Arrow start (``tests/test_analyze_holds.py`` on a
+    loaded machine)."""
+    for signum in ENDING_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+@contextlib.contextmanager
+def signals_deferred(signums=(signal.SIGINT, *ENDING_SIGNALS)):
+    """Hold ``signums`` for the block's duration: one that came meanwhile is delivered as it ends.
+
+    The handlers are swapped for one that notes the signal, and put back after; then each
+    signal noted is raised once, in the order it came. Swapping the handlers is the
+    process's, where a signal mask is a thread's and lets the signal reach another of its
+    threads at once. Only the main thread may set handlers: elsewhere the block runs
+    without deferring.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[int] = []
+    previous = {signum: signal.signal(signum, lambda number, frame: came.append(number)) for signum in signums}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+        for signum in dict.fromkeys(came):
+            signal.raise_signal(signum)
 
 
 def shown(value: str) -> str:

@@ -4,11 +4,13 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from study.errors import signals_deferred
 from tests.terminal import as_from_a_terminal
 
 psutil = pytest.importorskip("psutil")  # installed with Dask
@@ -79,3 +81,32 @@ def test_a_signal_arriving_once_a_command_is_over_leaves_its_exit_status_its_own
                "study.cli.run()\n")
     done = subprocess.run([sys.executable, "-c", program], cwd=Path(__file__).resolve().parents[1], timeout=60)
     assert done.returncode == 3
+
+
+def test_once_a_command_is_over_its_ending_signals_are_ignored_by_every_thread():
+    # a mask is a thread's: numpy's BLAS and Arrow start threads of their own, to which a
+    # SIGTERM went once the shutdown had put the default handler back (-15 on a loaded machine)
+    program = ("import atexit, signal\n"
+               "import study.cli\n"
+               "study.cli.main = lambda: 3\n"
+               "atexit.register(lambda: print(signal.getsignal(signal.SIGTERM) == signal.SIG_IGN,\n"
+               "                              signal.getsignal(signal.SIGHUP) == signal.SIG_IGN))\n"
+               "study.cli.run()\n")
+    done = subprocess.run([sys.executable, "-c", program], cwd=Path(__file__).resolve().parents[1], timeout=60,
+                          capture_output=True, text=True)
+    assert done.returncode == 3 and done.stdout.split() == ["True", "True"]
+
+
+def test_a_signal_deferred_over_a_block_arrives_once_after_it_even_when_sent_from_another_thread():
+    came = []
+    before = signal.signal(signal.SIGUSR1, lambda signum, frame: came.append(signum))
+    try:
+        with signals_deferred((signal.SIGUSR1,)):
+            sender = threading.Thread(target=lambda: [os.kill(os.getpid(), signal.SIGUSR1) for _ in range(2)])
+            sender.start()
+            sender.join()
+            time.sleep(0.05)  # time for the main thread to run a handler, were one to run
+            assert came == []
+        assert came == [signal.SIGUSR1]
+    finally:
+        signal.signal(signal.SIGUSR1, before)

@@ -11,7 +11,6 @@ import json
 import math
 import os
 import shutil
-import signal
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +20,7 @@ from sim.files import write_json_atomically, write_text_atomically
 from study.analysis.checks import Check, all_checks, flags, signed, weaknesses
 from study.analysis.figures import draw_figures
 from study.analysis.report import build_report
-from study.errors import InputError
+from study.errors import InputError, signals_deferred
 
 RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "report.md",
            "manifest.json")
@@ -34,7 +33,6 @@ LEGACY_FIGURES = ("figures/mpg_by_participant.png", "figures/condition_means.png
 """What an analysis written before the manifest drew (its figures, by name)."""
 STAGING = ".{name}.analyze-{pid}"
 """The temporary folder beside ``--out`` that an analysis is written into first."""
-DEFERRED_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 def write_analysis(study, analysis, out: Path, meta: dict) -> tuple[list[Path], list[Check]]:
@@ -87,7 +85,7 @@ def publish(staging: Path, out: Path) -> None:
     InputError
         A file could not be put in place (the earlier result is kept).
     """
-    with _deferred_signals():
+    with signals_deferred():
         beside = staging.parent != out
         if beside and out.is_dir() and not out.is_symlink() and not any(out.iterdir()):
             with contextlib.suppress(OSError):  # a mount point cannot be removed: moved into, below
@@ -173,16 +171,6 @@ def _alive(pid: int) -> bool:
     except PermissionError:
         return True
     return True
-
-
-@contextlib.contextmanager
-def _deferred_signals():
-    """Hold SIGINT, SIGTERM and SIGHUP for the block's duration; one that came meanwhile arrives after it."""
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, DEFERRED_SIGNALS)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 # -- what is printed -------------------------------------------------------------------
