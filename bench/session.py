@@ -125,19 +125,20 @@ def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float 
 def frames(duration_s: float, advice: str = "followable", plan_trace_s: float | None = None) -> None:
     with tempfile.TemporaryDirectory() as out:
         default = load_protocol("default")  # the lab's planner (its advice-change and time-gap terms) and fuel count
+        trace_s = default.plan_trace_s if plan_trace_s is None else plan_trace_s
         added = tuple(x for x in default.planner_settings
                       if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
         protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s,
                                  keys={"fuel_count_s": default.fuel_count_s, "look_past_s": default.look_past_s,
                                        "marker_share": default.marker_share,
-                                       "plan_trace_s": default.plan_trace_s if plan_trace_s is None else plan_trace_s})
+                                       "plan_trace_s": trace_s})
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     advice, "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
               f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)};"
               f" its fuel count, fuel_count_s = {default.fuel_count_s:g}; look_past_s = {default.look_past_s:g};"
               f" marker_share = {default.marker_share:g};"
-              f" plan_trace_s = {default.plan_trace_s if plan_trace_s is None else plan_trace_s:g}")
+              f" plan_trace_s = {trace_s:g}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):

@@ -77,6 +77,11 @@ def lowered_by_cap(plan: Plan, time_s: float, cut_mps2: float, step_s: float) ->
                 advised_speeds_mps=lower(plan.advised_speeds_mps))
 
 
+def nearer_the_needle(speeds_mps, speed_mps: float, share: float):
+    """``speeds_mps`` drawn ``share`` of the way from the needle at ``speed_mps`` to them (clamped at 0)."""
+    return np.maximum(speed_mps + share * (np.asarray(speeds_mps, dtype=float) - speed_mps), 0.0)
+
+
 def drawn_share(preview: Preview, speed_mps: float, share: float) -> Preview:
     """``preview`` drawn ``share`` of the way from the needle at ``speed_mps`` to its marker, the
     band moved with the marker (clamped at 0).
@@ -85,7 +90,7 @@ def drawn_share(preview: Preview, speed_mps: float, share: float) -> Preview:
     that time; drawn nearer the needle it asks them to close it at ``share`` of that rate,
     the gain a flight director lowers for a pilot who would otherwise overshoot
     (docs/design.md §11.5)."""
-    marker = max(speed_mps + share * (preview.speed_mps - speed_mps), 0.0)
+    marker = float(nearer_the_needle(preview.speed_mps, speed_mps, share))
     moved = marker - preview.speed_mps
     return Preview(marker, max(preview.band_low_mps + moved, 0.0), max(preview.band_high_mps + moved, marker),
                    preview.preview_s)
@@ -181,7 +186,7 @@ class AdviceShown:
             return None
         speeds = plan_trace(self.plan, time_s, span_s)
         if self.mode == "followable":
-            speeds = np.maximum(speed_mps + self.share * (speeds - speed_mps), 0.0)
+            speeds = nearer_the_needle(speeds, speed_mps, self.share)
         return tuple(float(x) for x in speeds)
 
     def excitation_at(self, time_s: float) -> float:
