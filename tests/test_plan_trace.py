@@ -57,7 +57,8 @@ def test_the_planned_trace_starts_at_the_marker_and_the_legacy_advice_has_none()
 
 def test_the_hud_draws_the_trace_only_when_the_display_has_one():
     hud = Hud((1280, 720))
-    box = (slice(int(1280 * 0.37) + 6, int(1280 * 0.63) - 6), slice(int(720 * 0.76) + 2, int(720 * 0.93) - 2))
+    inside = hud.trace_box.inflate(-4, -4)  # within its frame
+    box = (slice(inside.left, inside.right), slice(inside.top, inside.bottom))
     pixels = lambda: pygame.surfarray.array3d(hud.screen)[box].astype(int)  # [x, y] inside the trace's box
     advice_pixels = lambda: int(np.all(np.abs(pixels() - ADVICE) < 8, axis=-1).sum())
     hud.draw(BANDED)

@@ -171,6 +171,8 @@ class Hud:
                      for name, px in (("small", 24), ("normal", 32), ("large", 56), ("huge", 96))}
         self.gauge = Gauge(int(self.width * 0.22), int(self.height * 0.68), int(self.height * 0.22))
         self.road_top, self.road_height = int(self.height * 0.12), int(self.height * 0.26)
+        w, h = int(self.width * 0.26), int(self.height * 0.17)
+        self.trace_box = pygame.Rect((self.width - w) // 2, int(self.height * 0.76), w, h)  # the plan's, below the cue
 
     def text(self, words: str, size: str, colour, centre=None, topleft=None, alpha: int = 255,
              midright=None) -> pygame.Rect:
@@ -303,9 +305,8 @@ class Hud:
         reads the same on every frame."""
         if d.plan_trace_kmh is None:
             return
-        w, h = int(self.width * 0.26), int(self.height * 0.17)
-        left, top = (self.width - w) // 2, int(self.height * 0.76)
-        pygame.draw.rect(self.screen, DIM, (left, top, w, h), 1)
+        left, top, w, h = self.trace_box
+        pygame.draw.rect(self.screen, DIM, self.trace_box, 1)
         mid = top + h / 2
         y_of = lambda kmh: mid - max(-1.0, min(1.0, (kmh - d.speed_kmh) / TRACE_RANGE_KMH)) * (h / 2 - 4)
         n = len(d.plan_trace_kmh)
