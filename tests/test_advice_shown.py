@@ -1,5 +1,7 @@
 """What the HUD shows of the advice: the followable marker says what is advised (docs/design.md §11.5)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -43,29 +45,33 @@ def test_the_legacy_marker_is_the_speed_one_step_ahead_without_a_band():
     assert shown.band_low_mps is None and shown.preview_s is None
 
 
-def followable_cue(speed_mps: float, applied_mps2: float) -> tuple[str, float, float]:
-    """The followable cue over a plan cruising at 15 m/s, and the band it was judged against."""
-    advice = AdviceShown("followable", 2.0, VEHICLE, 0.5)
-    shown = advice.begin_step(0.2, cruising_plan(0.0, 15.0), speed_mps, 0.0)
+def band_cue(speed_mps: float, applied_mps2: float, mode: str = "followable") -> tuple[str, float, float]:
+    """The band's cue over a plan cruising at 15 m/s (whose markers, for the planned advice,
+    are 15 m/s too), and the band it was judged against."""
+    advice = AdviceShown(mode, 2.0, VEHICLE, 0.5)
+    plan = dataclasses.replace(cruising_plan(0.0, 15.0), advised_speeds_mps=np.full(11, 15.0))
+    shown = advice.begin_step(0.2, plan, speed_mps, 0.0)
     return advice.cue_at(shown, speed_mps, applied_mps2, 0.0), shown.band_low_mps, shown.band_high_mps
 
 
-def test_the_followable_cue_says_ease_off_below_the_band_when_the_applied_control_overshoots_it_by_the_markers_time():
-    _, low, high = followable_cue(15.0, 0.0)
+@pytest.mark.parametrize("mode", ["followable", "planned"])
+def test_the_cue_says_ease_off_below_the_band_when_the_applied_control_overshoots_it_by_the_markers_time(mode):
+    _, low, high = band_cue(15.0, 0.0, mode)
     speed = low - 0.3
     heading = high + 0.2  # where holding the control takes the car 2 s on, the marker's time
     overshooting = (heading - speed) / 2.0 + resistance_mps2(speed, VEHICLE)
-    assert followable_cue(speed, overshooting)[0] == "ease off"
+    assert band_cue(speed, overshooting, mode)[0] == "ease off"
     coasting = resistance_mps2(speed, VEHICLE)  # the same speed, holding it: below the band then too
-    assert followable_cue(speed, coasting)[0] == "accelerate"
+    assert band_cue(speed, coasting, mode)[0] == "accelerate"
 
 
-def test_the_followable_cue_says_accelerate_inside_the_band_when_the_car_falls_through_it():
-    _, low, _ = followable_cue(15.0, 0.0)
+@pytest.mark.parametrize("mode", ["followable", "planned"])
+def test_the_cue_says_accelerate_inside_the_band_when_the_car_falls_through_it(mode):
+    _, low, _ = band_cue(15.0, 0.0, mode)
     holding = resistance_mps2(15.0, VEHICLE)
-    assert followable_cue(15.0, holding)[0] == "hold"
+    assert band_cue(15.0, holding, mode)[0] == "hold"
     falling = holding - (15.0 - low + 0.2) / 2.0  # below the band 2 s on
-    assert followable_cue(15.0, falling)[0] == "accelerate"
+    assert band_cue(15.0, falling, mode)[0] == "accelerate"
 
 
 def test_the_legacy_cue_still_compares_the_applied_control_with_the_advice():
@@ -76,15 +82,15 @@ def test_the_legacy_cue_still_compares_the_applied_control_with_the_advice():
 
 
 def test_above_the_band_the_cue_says_ease_off_where_coasting_is_enough_and_brake_where_it_is_not():
-    _, _, high = followable_cue(15.0, 0.0)
+    _, _, high = band_cue(15.0, 0.0)
     lost_coasting = lambda v: 2.0 * resistance_mps2(v, VEHICLE)  # the engine's drag alone, to the marker's time
     near = high + 0.5 * lost_coasting(high)  # coasting brings it back inside the band
     far = high + 2.0 * lost_coasting(high)  # coasting leaves it above the band
     assert near - lost_coasting(near) <= high < far - lost_coasting(far)
     throttle = 0.5
-    assert followable_cue(near, throttle)[0] == "ease off"
-    assert followable_cue(far, throttle)[0] == "brake"
-    assert followable_cue(far, 0.0)[0] == "brake"  # already coasting, and still too fast by then
+    assert band_cue(near, throttle)[0] == "ease off"
+    assert band_cue(far, throttle)[0] == "brake"
+    assert band_cue(far, 0.0)[0] == "brake"  # already coasting, and still too fast by then
 
 
 def test_the_legacy_cue_says_brake_only_where_the_advice_itself_brakes():

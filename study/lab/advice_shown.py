@@ -205,7 +205,10 @@ class AdviceShown:
         falling through it: a flight director's lead on the drawn command, so that a
         participant who integrates the cue (the latched lever) or follows it with a high
         gain is not driven round the band (docs/design.md §11.5). The planned advice's cue
-        judges the speed itself. Above the band it says "brake" rather than "ease off" when
+        judges the same speed: its marker too is the speed to reach by the marker's time.
+        (Judging the speed itself, it drove 24 latched-lever participants who do what the
+        cue says round the band at 22 mpg, with 31 collisions; docs/findings.md, issue 19's
+        eighth part.) Above the band it says "brake" rather than "ease off" when
         coasting until the marker's time would still leave the car above the band
         (:func:`study.lab.cue.ease_off_or_brake`).
         """
@@ -213,7 +216,7 @@ class AdviceShown:
             return legacy_cue(applied_mps2, self.control)
         preview = shown.preview()
         judged = speed_mps
-        if self.mode == "followable" and shown.preview_s is not None:
+        if shown.preview_s is not None:
             judged = speed_after_holding_mps(speed_mps, applied_mps2, shown.preview_s, self.vehicle)
         cue = self.cue.update(judged, preview, time_s)
         if preview is None:
