@@ -1,11 +1,13 @@
 """The population benchmark: synthetic HUD participants through the default protocol (docs/design.md §11.6).
 
 Run: python bench/session.py population [--participants 12] [--duration S] [--jobs 2]
-         [--kinds keyboard,pedal] [--keyboard-modes ramp,lever] [--advice legacy,followable,planned] [--json FILE]
+         [--kinds keyboard,pedal] [--keyboard-modes ramp,lever] [--keyboard-readings band,literal]
+         [--advice legacy,followable,planned] [--json FILE]
 
-Every participant P01..PN of each kind (and, for the keyboard, each keyboard mode) drives
-the whole protocol headless once per advice (``driverloop session --synthetic KIND
---keyboard-mode MODE --advice ADVICE``), and the ``perfect`` follower (P01) drives it once
+Every participant P01..PN of each kind (and, for the keyboard, each keyboard mode and
+reading, docs/design.md §11.1) drives the whole protocol headless once per advice
+(``driverloop session --synthetic KIND --keyboard-mode MODE [--keyboard-reading READING]
+--advice ADVICE``), and the ``perfect`` follower (P01) drives it once
 per advice as the reference. All experimental blocks of the default protocol share seed 1,
 so every participant and the reference meet the same lights in every condition; the
 participants' parameters are drawn from their number, so a rerun prints the same table.
@@ -37,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 from study.lab.inputs import KEYBOARD_MODES  # noqa: F401  (the bench scripts read it from here)
+from study.lab.participants import DEFAULT_KEYBOARD_READING, KEYBOARD_READINGS  # noqa: F401  (likewise)
 from study.recording.bids import SIDECAR, find_runs
 from study.statistics import BOOTSTRAP_METHOD, Estimate, bootstrap_paired_difference, paired_difference
 
@@ -51,21 +54,32 @@ ENV = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "MP
 
 @dataclass(frozen=True)
 class Cell:
-    """One table: a kind of participant, its keyboard mode (None for pedals) and an advice (None: the CLI's)."""
+    """One table: a kind of participant, its keyboard mode (None for pedals), an advice (None:
+    the CLI's) and a keyboard participant's reading (None: the default, band)."""
 
     kind: str
     keyboard_mode: str | None = None
     advice: str | None = None
+    reading: str | None = None
 
     @property
     def label(self) -> str:
-        return "-".join(str(x) for x in (self.kind, self.keyboard_mode, self.advice) if x) \
+        return "-".join(str(x) for x in (self.kind, self.keyboard_mode, self.reading, self.advice) if x) \
             .replace(":", "_")
 
     @property
+    def who(self) -> str:
+        """The participants, with their keyboard mode and any reading other than the default."""
+        details = [x for x in (self.keyboard_mode, self.reading and f"{self.reading} reading") if x]
+        return self.kind + (f" ({', '.join(details)})" if details else "")
+
+    @property
     def title(self) -> str:
-        mode = f" ({self.keyboard_mode})" if self.keyboard_mode else ""
-        return f"{self.kind}{mode}, {self.advice or 'default'} advice"
+        return f"{self.who}, {self.advice or 'default'} advice"
+
+    def under(self, advice: str | None) -> "Cell":
+        """The same participants under another advice."""
+        return Cell(self.kind, self.keyboard_mode, advice, self.reading)
 
 
 @dataclass(frozen=True)
@@ -80,6 +94,7 @@ class Session:
         c = self.cell
         return [sys.executable, "-m", "study.cli", "session", "--participant", self.participant, "--headless",
                 "--synthetic", c.kind, *(("--keyboard-mode", c.keyboard_mode) if c.keyboard_mode else ()),
+                *(("--keyboard-reading", c.reading) if c.reading else ()),
                 *(("--advice", c.advice) if c.advice else ()), "--protocol", protocol,
                 *(("--duration", f"{duration_s:g}") if duration_s is not None else ()), "--out", str(out)]
 
@@ -89,10 +104,12 @@ def participants(n: int) -> list[str]:
     return [f"P{i:02d}" for i in range(1, n + 1)]
 
 
-def cells(kinds, keyboard_modes, advices) -> list[Cell]:
-    """Every (kind, keyboard mode, advice) to tabulate; pedals have no keyboard mode."""
-    return [Cell(kind, mode, advice) for kind in kinds for mode in (keyboard_modes if kind == "keyboard" else (None,))
-            for advice in advices]
+def cells(kinds, keyboard_modes, advices, readings=(DEFAULT_KEYBOARD_READING,)) -> list[Cell]:
+    """Every (kind, keyboard mode, reading, advice) to tabulate; pedals have no keyboard mode or reading."""
+    keyboards = [(mode, None if reading == DEFAULT_KEYBOARD_READING else reading)
+                 for mode in keyboard_modes for reading in readings]
+    return [Cell(kind, mode, advice, reading) for kind in kinds
+            for mode, reading in (keyboards if kind == "keyboard" else [(None, None)]) for advice in advices]
 
 
 # -- running --------------------------------------------------------------------------
@@ -325,9 +342,8 @@ def against_legacy_line(cell: Cell, tables: dict[Cell, dict], advices) -> str | 
     """Each advice's passive mpg against the legacy advice's, in per cent (None without legacy)."""
     if "legacy" not in advices or len(advices) < 2:
         return None
-    passive = {a: tables[Cell(cell.kind, cell.keyboard_mode, a)]["conditions"]["passive"]["mpg"] for a in advices}
-    mode = f" ({cell.keyboard_mode})" if cell.keyboard_mode else ""
-    return (f"-- {cell.kind}{mode} passive mpg against legacy passive ({passive['legacy']:.2f}): "
+    passive = {a: tables[cell.under(a)]["conditions"]["passive"]["mpg"] for a in advices}
+    return (f"-- {cell.who} passive mpg against legacy passive ({passive['legacy']:.2f}): "
             + "; ".join(f"{a} {passive[a]:.2f} ({100 * (passive[a] / passive['legacy'] - 1):+.1f}%)"
                         for a in advices if a != "legacy"))
 
@@ -336,10 +352,8 @@ def comparison_line(cell: Cell, tables: dict[Cell, dict], advices) -> str | None
     """Share of perfect per condition for each advice of this kind and keyboard mode (None for one advice)."""
     if len(advices) < 2:
         return None
-    shares = [[tables[Cell(cell.kind, cell.keyboard_mode, a)]["conditions"][c]["share_of_perfect"] for a in advices]
-              for c in CONDITIONS]
-    mode = f" ({cell.keyboard_mode})" if cell.keyboard_mode else ""
-    return (f"-- {cell.kind}{mode} share of perfect, {' vs '.join(advices)} (each against the perfect follower "
+    shares = [[tables[cell.under(a)]["conditions"][c]["share_of_perfect"] for a in advices] for c in CONDITIONS]
+    return (f"-- {cell.who} share of perfect, {' vs '.join(advices)} (each against the perfect follower "
             f"under its own advice): " + "; ".join(f"{c} " + " vs ".join(f"{s:.3f}" for s in row)
                                                    for c, row in zip(CONDITIONS, shares)))
 
@@ -357,13 +371,14 @@ def finite_json(value):
 
 # -- the benchmark ------------------------------------------------------------------
 def run_population(n: int, duration_s: float | None, jobs: int, kinds, keyboard_modes, advices, protocol: str,
-                   groups: int, root: Path, reference_kind: str = REFERENCE_KIND) -> dict:
+                   groups: int, root: Path, reference_kind: str = REFERENCE_KIND,
+                   readings=(DEFAULT_KEYBOARD_READING,)) -> dict:
     """Run the benchmark into ``root``, print its tables and return every number (for ``--json``).
 
     ``groups`` is the protocol's number of counterbalancing orders: a participant count
     that is not a multiple of it leaves the orders unbalanced, which the header says.
     """
-    ids, table_cells = participants(n), cells(kinds, keyboard_modes, advices)
+    ids, table_cells = participants(n), cells(kinds, keyboard_modes, advices, readings)
     references = {a: Session(Cell(reference_kind, None, a), REFERENCE_PARTICIPANT) for a in advices}
     sessions = [Session(c, p) for c in table_cells for p in ids] + list(references.values())
     balance = "balanced" if n % groups == 0 else f"NOT balanced: use a multiple of {groups}"
@@ -373,7 +388,8 @@ def run_population(n: int, duration_s: float | None, jobs: int, kinds, keyboard_
           f"{balance}", flush=True)
     records = run_sessions(sessions, root, protocol, duration_s, jobs)
     document = {"settings": {"participants": n, "duration_s": duration_s, "jobs": jobs, "kinds": list(kinds),
-                             "keyboard_modes": list(keyboard_modes), "advices": list(advices), "protocol": protocol,
+                             "keyboard_modes": list(keyboard_modes), "keyboard_readings": list(readings),
+                             "advices": list(advices), "protocol": protocol,
                              "counterbalancing_groups": groups,
                              "reference": f"{reference_kind} {REFERENCE_PARTICIPANT}"},
                 "reference": {}, "tables": [], "comparisons": []}
@@ -393,11 +409,12 @@ def run_population(n: int, duration_s: float | None, jobs: int, kinds, keyboard_
     for cell in table_cells:
         if cell.advice == advices[0] and (line := comparison_line(cell, tables, advices)):
             print(line)
-            shares = {c: {a: tables[Cell(cell.kind, cell.keyboard_mode, a)]["conditions"][c]["share_of_perfect"]
-                          for a in advices} for c in CONDITIONS}
+            shares = {c: {a: tables[cell.under(a)]["conditions"][c]["share_of_perfect"] for a in advices}
+                      for c in CONDITIONS}
             document["comparisons"].append({"kind": cell.kind, "keyboard_mode": cell.keyboard_mode,
-                                            "share_of_perfect": shares, "line": line})
+                                            "reading": cell.reading, "share_of_perfect": shares, "line": line})
         if cell.advice == advices[0] and (line := against_legacy_line(cell, tables, advices)):
             print(line)
-            document["comparisons"].append({"kind": cell.kind, "keyboard_mode": cell.keyboard_mode, "line": line})
+            document["comparisons"].append({"kind": cell.kind, "keyboard_mode": cell.keyboard_mode,
+                                            "reading": cell.reading, "line": line})
     return document

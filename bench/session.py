@@ -4,7 +4,8 @@ Run:
   python bench/session.py personalisation [--driver heavy-footed]        # fast, headless
   python bench/session.py frames [--duration 600] [--advice A] [--plan-trace S]  # real time, headless
   python bench/session.py population [--participants 12] [--duration S] [--jobs 2] [--kinds keyboard,pedal]
-                                     [--keyboard-modes ramp,lever] [--advice legacy,followable,planned] [--json FILE]
+                                     [--keyboard-modes ramp,lever] [--keyboard-readings band,literal]
+                                     [--advice legacy,followable,planned] [--json FILE]
   python bench/session.py advice-change [--weights 0,1,4] [--participants 6] [--duration S] [--jobs 2] [--json FILE]
   python bench/session.py speed [--synthetic pedal] [--keyboard-mode ramp] [--profile 15] [--against REF]
 
@@ -154,7 +155,8 @@ def population(args) -> None:
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="driverloop-population-") as root:
         document = pop.run_population(args.participants, args.duration, args.jobs, args.kinds, args.keyboard_modes,
-                                      args.advice, str(DEFAULT_PROTOCOL), protocol.groups(), Path(root))
+                                      args.advice, str(DEFAULT_PROTOCOL), protocol.groups(), Path(root),
+                                      readings=args.keyboard_readings)
     wall_s = time.perf_counter() - started
     print(f"wall time {wall_s:.0f} s")
     if args.json:
@@ -263,6 +265,7 @@ def parser() -> argparse.ArgumentParser:
     q = sub.choices["population"]
     q.add_argument("--kinds", type=_choices(pop.KINDS), default=pop.KINDS)
     q.add_argument("--keyboard-modes", type=_choices(pop.KEYBOARD_MODES), default=pop.KEYBOARD_MODES)
+    q.add_argument("--keyboard-readings", type=_choices(pop.KEYBOARD_READINGS), default=(pop.DEFAULT_KEYBOARD_READING,))
     q.add_argument("--advice", type=_choices(pop.ADVICES), default=pop.ADVICES)
     sub.choices["advice-change"].add_argument("--weights", type=_weights, default=(0.0, 1.0, 4.0))
     q = sub.add_parser("speed", help="a headless synthetic session's ratio to real time on one core")

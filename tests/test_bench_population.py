@@ -136,6 +136,11 @@ def test_each_session_runs_the_session_command_with_its_participant_kind_mode_an
     assert "--keyboard-mode" not in pedal and "--duration" not in pedal
     assert [c.label for c in pop.cells(("keyboard", "pedal"), ("ramp", "lever"), ("legacy",))] == \
         ["keyboard-ramp-legacy", "keyboard-lever-legacy", "pedal-legacy"]
+    literal = pop.Session(pop.Cell("keyboard", "lever", "followable", "literal"), "P02").argv(tmp_path, "default", None)
+    assert dict(zip(literal, literal[1:]))["--keyboard-reading"] == "literal" and "--keyboard-reading" not in argv
+    assert [c.label for c in pop.cells(("keyboard", "pedal"), ("lever",), ("legacy",), ("band", "literal"))] == \
+        ["keyboard-lever-legacy", "keyboard-lever-literal-legacy", "pedal-legacy"]
+    assert pop.Cell("keyboard", "lever", "planned", "literal").title == "keyboard (lever, literal reading), planned advice"
     assert pop.participants(12)[0] == "P01" and pop.participants(12)[-1] == "P12"
 
 

@@ -161,6 +161,11 @@ def test_a_dask_cluster_whose_workers_have_their_own_folders_records_what_local_
      "--error-scale: only with --synthetic keyboard or pedal"),
     (["--synthetic", "pedal", "--participants", "2", "--duration", "nan"], "--duration: expected a number"),
     (["--synthetic", "pedal", "--participants", "2", "--keyboard-mode", "pogo"], "--keyboard-mode 'pogo'"),
+    (["--synthetic", "keyboard", "--participants", "2", "--keyboard-reading", "skim"], "--keyboard-reading 'skim'"),
+    (["--synthetic", "pedal", "--participants", "2", "--keyboard-reading", "literal"],
+     "--keyboard-reading literal: only for --synthetic keyboard"),
+    (["--synthetic", "keyboard", "--participants", "2", "--keyboard-reading", "literal", "--error-scale",
+      "passive=2"], "--error-scale: not with --keyboard-reading literal"),
     (["--synthetic", "pedal", "--participants", "2", "--scheduler", "nowhere"], "--scheduler: expected"),
 ])
 def test_bad_cohort_input_exits_2_with_one_line_and_creates_nothing(tmp_path, capsys, argv, message):

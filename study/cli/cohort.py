@@ -8,7 +8,7 @@ from dataclasses import replace
 from drivermodel.profile import SHIPPED_PROFILES
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
-from study.cli.session import check_driver_choices
+from study.cli.session import add_reading_argument, check_driver_choices
 from study.errors import InputError
 from study.executor import check_reachable, checked_scheduler, checked_workers, default_workers
 from study.lab.cohort import MAX_PARTICIPANT_NUMBER, CohortPlan, participant_ids, run_cohort
@@ -47,6 +47,7 @@ def add_parser(subparsers) -> None:
                         f"names them (default 1; the last is at most {MAX_PARTICIPANT_NUMBER})")
     p.add_argument("--keyboard-mode", default=DEFAULT_KEYBOARD_MODE,
                    help=f"a keyboard participant's keys: lever or ramp (default {DEFAULT_KEYBOARD_MODE})")
+    add_reading_argument(p)
     p.add_argument("--advice", help="how advice is shown: followable, planned or legacy (default: the protocol's advice key)")
     p.add_argument("--error-scale", action="append", default=[], metavar="CONDITION=FACTOR",
                    help="a planted effect: with --synthetic keyboard or pedal, errors FACTOR times larger, in "
@@ -82,11 +83,13 @@ def run(args) -> int:
     if args.advice is not None:
         protocol = replace(protocol, advice=args.advice)
     out = output_folder(args.out, "--out")
-    plan = CohortPlan(protocol, args.protocol or "default", args.synthetic, args.keyboard_mode, scales, args.duration)
+    plan = CohortPlan(protocol, args.protocol or "default", args.synthetic, args.keyboard_mode, scales, args.duration,
+                      args.keyboard_reading)
     ids = participant_ids(args.participants, args.first_participant)
     command = shlex.join(["driverloop", *sys.argv[1:]]) if sys.argv[1:2] == ["cohort"] else "driverloop cohort"
     result = run_cohort(plan, ids, out, command, args.workers, args.scheduler, args.overwrite)
-    who = args.synthetic + (f" ({args.keyboard_mode})" if args.synthetic == "keyboard" else "")
+    who = args.synthetic + (f" ({args.keyboard_mode}, {args.keyboard_reading} reading)" if args.synthetic == "keyboard"
+                            else "")
     print(f"cohort of {len(ids)} {who} participant(s) {ids[0]}..{ids[-1]}, protocol {protocol.name}: "
           f"{len(result.run)} run now, {len(result.kept)} kept, in {result.wall_s:.0f} s; root {out}")
     if result.run:  # each participant's blocks in the protocol's order, whatever order they drove them in

@@ -12,7 +12,7 @@ from study.errors import InputError, shown
 from study.lab.calibration import DEFAULT_FILE, MAX_DEVICE
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE, KEYBOARD_MODES
 from study.lab.live import LiveSettings
-from study.lab.participants import PARTICIPANT_KINDS
+from study.lab.participants import DEFAULT_KEYBOARD_READING, KEYBOARD_READINGS, PARTICIPANT_KINDS
 from study.lab.protocol import load_protocol
 from study.lab.session import SessionOptions, calibrated_joystick, error_scales, run_session
 from study.recording.bids import session_label
@@ -55,6 +55,7 @@ def add_parser(subparsers) -> None:
                    help="the keyboard's pedals: lever (each press steps a held level) or ramp (a held key ramps the "
                         "pedal, released it springs back); for a person and for --synthetic keyboard (default "
                         f"{DEFAULT_KEYBOARD_MODE}, which measured best)")
+    add_reading_argument(p)
     p.add_argument("--advice", help="how advice is shown: followable (the plan's speed ahead, a band, a steady cue; "
                                     "learns the participant's bins and response), planned (the marker the plan decides for a "
                                     "participant who tracks it, with the same band, cue and learning) or legacy "
@@ -117,7 +118,7 @@ def run(args) -> int:
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,
         input_kind=args.input_kind, device=args.device, calibration_file=args.calibration,
         duration_s=args.duration, live=live, window=(width, height), fullscreen=args.fullscreen,
-        keyboard_mode=args.keyboard_mode, error_scale=scales))
+        keyboard_mode=args.keyboard_mode, error_scale=scales, keyboard_reading=args.keyboard_reading))
     print(f"participant {args.participant}, session {args.session}, counterbalancing group {result.group}: "
           f"{result.folder}")
     print(f"{'run':>4} {'block':<14} {'condition':<13} {'status':<9} {'mpg':>7} {'distance_m':>11} "
@@ -135,14 +136,30 @@ def run(args) -> int:
     return 0
 
 
+def add_reading_argument(parser) -> None:
+    """``--keyboard-reading``, for ``session`` and ``cohort``."""
+    parser.add_argument("--keyboard-reading", default=DEFAULT_KEYBOARD_READING,
+                        help="how a --synthetic keyboard participant reads the advice: band (they judge the needle "
+                             "against the band themselves) or literal (they do what the cue says) (default "
+                             f"{DEFAULT_KEYBOARD_READING})")
+
+
 def check_driver_choices(args) -> None:
-    """``--synthetic``, ``--keyboard-mode``, ``--advice`` and ``--duration`` as given, or InputError
-    naming the one at fault."""
+    """``--synthetic``, ``--keyboard-mode``, ``--keyboard-reading``, ``--advice`` and ``--duration``
+    as given, or InputError naming the one at fault."""
     if args.synthetic is not None and not (args.synthetic in (*PARTICIPANT_KINDS, "human")
                                            or args.synthetic.startswith("markov:")):
         raise InputError(f"--synthetic {shown(args.synthetic)}: expected {SYNTHETIC_FORM}")
     if args.keyboard_mode not in KEYBOARD_MODES:
         raise InputError(f"--keyboard-mode {shown(args.keyboard_mode)}: expected {' or '.join(KEYBOARD_MODES)}")
+    if args.keyboard_reading not in KEYBOARD_READINGS:
+        raise InputError(f"--keyboard-reading {shown(args.keyboard_reading)}: expected "
+                         f"{' or '.join(KEYBOARD_READINGS)}")
+    if args.keyboard_reading != DEFAULT_KEYBOARD_READING and args.synthetic != "keyboard":
+        raise InputError(f"--keyboard-reading {args.keyboard_reading}: only for --synthetic keyboard")
+    if args.keyboard_reading != DEFAULT_KEYBOARD_READING and args.error_scale:
+        raise InputError(f"--error-scale: not with --keyboard-reading {args.keyboard_reading} (the cue, not the "
+                         "participant's band, moves their keys)")
     if args.advice is not None and args.advice not in ADVICE_MODES:
         raise InputError(f"--advice {shown(args.advice)}: expected {' or '.join(ADVICE_MODES)}")
     if args.synthetic and args.synthetic.startswith("markov:"):

@@ -18,6 +18,7 @@ from sim import software_version
 from study.executor import run_all
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE
 from study.lab.live import LiveSettings
+from study.lab.participants import DEFAULT_KEYBOARD_READING
 from study.lab.session import SessionOptions, run_session
 from study.recording.bids import participant_label
 from study.recording.cohort_root import CohortRoot
@@ -45,6 +46,9 @@ class CohortPlan:
         A planted effect (docs/design.md §12.5).
     duration_s : float or None
         Every block's duration, if it overrides the protocol's.
+    keyboard_reading : str
+        How a keyboard participant reads the advice
+        (:data:`study.lab.participants.KEYBOARD_READINGS`).
     """
 
     protocol: Protocol
@@ -53,6 +57,7 @@ class CohortPlan:
     keyboard_mode: str = DEFAULT_KEYBOARD_MODE
     error_scale: tuple[tuple[str, float], ...] = ()
     duration_s: float | None = None
+    keyboard_reading: str = DEFAULT_KEYBOARD_READING
 
     def configuration(self) -> dict:
         """What a participant's recordings depend on (JSON-able): a participant recorded
@@ -60,7 +65,9 @@ class CohortPlan:
         return {"protocol": asdict(self.protocol), "synthetic": self.synthetic,
                 "keyboard_mode": self.keyboard_mode if self.synthetic == "keyboard" else None,
                 "error_scale": dict(self.error_scale), "duration_s": self.duration_s,
-                "software_version": software_version()}
+                "software_version": software_version(),
+                **({"keyboard_reading": self.keyboard_reading}  # absent as before there was a choice
+                   if self.keyboard_reading != DEFAULT_KEYBOARD_READING else {})}
 
 
 @dataclass(frozen=True)
@@ -111,7 +118,7 @@ def drive_participant(task: ParticipantTask) -> ParticipantRecording:
             protocol_source=plan.protocol_source, headless=True, synthetic=plan.synthetic, input_kind="keyboard",
             device=0, calibration_file=root / "no-calibration.json", duration_s=plan.duration_s,
             live=LiveSettings.unpaced(plan.protocol), keyboard_mode=plan.keyboard_mode,
-            error_scale=plan.error_scale))
+            error_scale=plan.error_scale, keyboard_reading=plan.keyboard_reading))
         folder = root / f"sub-{task.participant}"
         files = tuple((str(p.relative_to(root)), p.read_bytes()) for p in sorted(folder.rglob("*")) if p.is_file())
     summary = tuple((b.name, b.status, float(b.mpg)) for b in result.blocks)

@@ -34,7 +34,7 @@ from study.lab.calibration import load_calibrations
 from study.lab.hud import Hud
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE, JoystickInput, KeyboardInput, SyntheticInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
-from study.lab.participants import MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
+from study.lab.participants import DEFAULT_KEYBOARD_READING, MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
 from study.lab.planner import InlinePlanner, PlannerProcess
 from study.recording.bids import check_run_folder, profile_stem, session_folder
 from study.recording.dataset import record_participant
@@ -76,6 +76,9 @@ class SessionOptions:
     fullscreen : bool
     keyboard_mode : str
         ``ramp`` or ``lever``: the keyboard's pedals, a person's or a synthetic keyboard participant's.
+    keyboard_reading : str
+        How a synthetic keyboard participant reads the advice
+        (:data:`study.lab.participants.KEYBOARD_READINGS`).
     error_scale : tuple of (str, float)
         A planted effect for testing an analysis (docs/design.md §12.5): (condition,
         factor) pairs; a synthetic HUD participant's errors are multiplied by factor in
@@ -98,6 +101,7 @@ class SessionOptions:
     fullscreen: bool = False
     keyboard_mode: str = DEFAULT_KEYBOARD_MODE
     error_scale: tuple[tuple[str, float], ...] = ()
+    keyboard_reading: str = DEFAULT_KEYBOARD_READING
 
 
 @dataclass(frozen=True)
@@ -236,7 +240,7 @@ def make_source(options: SessionOptions, block, scenario, number: int):
     vehicle = scenario.world.vehicle
     if options.synthetic in PARTICIPANT_KINDS:
         return make_participant(options.synthetic, number, options.keyboard_mode, vehicle, seed=block.seed,
-                                error_scale=_error_scale(options, block))
+                                error_scale=_error_scale(options, block), reading=options.keyboard_reading)
     if options.synthetic:
         kind, _, name = options.synthetic.partition(":")
         rng = np.random.default_rng([number, block.seed, 5])

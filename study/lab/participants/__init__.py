@@ -18,7 +18,8 @@ driver who lags, quantises and reads the advice as a person would:
   and Down only above the band by more than a personal brake margin, so the pedals move
   only as the keyboard's ramps let them. In ``lever`` mode it taps one step per dwell
   while outside the band and none inside (an integrating strategy), judging the speed
-  ``lead_s`` ahead from the needle's motion.
+  ``lead_s`` ahead from the needle's motion. A ``literal`` reader (``reading``) does
+  instead what the cue says, whatever they judge of the band.
 - ``pedal`` (:class:`PedalParticipant`): a speed tracker. It wants the net acceleration
   ``gain_per_s * (advised - speed)`` and applies it with the pedal that also overcomes
   the car's resistance at the speed it reads (learned in the practice block), through a
@@ -57,7 +58,8 @@ from drivermodel.synthetic import PerfectDriver
 from sim.params import KMH_PER_MPS, VehicleParams
 from sim.validation import require
 from study.lab.inputs import KEYBOARD_MODES, InputSource, SyntheticInput
-from study.lab.participants.keyboard import TREND_WINDOW_S, KeyboardParticipant
+from study.lab.participants.keyboard import (DEFAULT_KEYBOARD_READING, KEYBOARD_READINGS, TREND_WINDOW_S,
+                                             KeyboardParticipant)
 from study.lab.participants.params import (COMMON_RANGES, KEYBOARD_RANGES, KEYBOARD_STREAM, MAX_ERROR_SCALE,
                                            PEDAL_NOISE_STREAM, PEDAL_RANGES, PEDAL_STREAM, KeyboardParticipantParams,
                                            ParticipantParams, PedalParticipantParams, check_error_scale)
@@ -66,7 +68,8 @@ from study.lab.participants.perception import (COUNTDOWN_MARGIN_S, NEW_LIGHT_JUM
                                                DelayedDisplay, LightRule, approach_band_kmh, target_band_kmh)
 
 __all__ = [
-    "COMMON_RANGES", "COUNTDOWN_MARGIN_S", "HOLD_MPS2", "KEYBOARD_RANGES", "KEYBOARD_STREAM", "KMH_PER_MPS",
+    "COMMON_RANGES", "COUNTDOWN_MARGIN_S", "DEFAULT_KEYBOARD_READING", "HOLD_MPS2", "KEYBOARD_RANGES",
+    "KEYBOARD_READINGS", "KEYBOARD_STREAM", "KMH_PER_MPS",
     "MAX_ERROR_SCALE", "NEW_LIGHT_JUMP_M", "PARTICIPANT_KINDS", "PEDAL_NOISE_STREAM", "PEDAL_RANGES", "PEDAL_STREAM",
     "RELEASE_MARGIN_S", "RELEASE_MIN_KMH", "STANDSTILL_KMH", "TREND_WINDOW_S", "DelayedDisplay",
     "KeyboardParticipant", "KeyboardParticipantParams", "LightRule", "ParticipantParams", "PedalParticipant",
@@ -77,7 +80,8 @@ PARTICIPANT_KINDS = ("keyboard", "pedal", "perfect")
 
 
 def make_participant(kind: str, number: int, keyboard_mode: str, vehicle: VehicleParams, *,
-                     seed: int = 0, error_scale: float = 1.0) -> InputSource:
+                     seed: int = 0, error_scale: float = 1.0,
+                     reading: str = DEFAULT_KEYBOARD_READING) -> InputSource:
     """Synthetic participant ``number`` of ``kind``, as an input source.
 
     Parameters
@@ -98,7 +102,11 @@ def make_participant(kind: str, number: int, keyboard_mode: str, vehicle: Vehicl
         In (0, :data:`MAX_ERROR_SCALE`]: the participant's errors this many times larger
         (a planted effect for testing an analysis, docs/design.md §12.5; see
         :class:`KeyboardParticipant` and :class:`PedalParticipant`). 1 is the participant
-        as drawn. ``perfect`` has no errors to scale: only 1.
+        as drawn. ``perfect`` has no errors to scale: only 1. Nor has a ``literal``
+        reader, whose keys the cue moves rather than their band: only 1.
+    reading : str
+        How a ``keyboard`` participant reads the advice, one of :data:`KEYBOARD_READINGS`
+        (checked, but unused, for the others).
 
     Returns
     -------
@@ -110,17 +118,23 @@ def make_participant(kind: str, number: int, keyboard_mode: str, vehicle: Vehicl
     ------
     InvalidField
         (a ``ValueError``) for an unknown kind or keyboard mode, a negative number or seed,
-        or an error scale out of range (or other than 1 for ``perfect``).
+        an unknown reading, or an error scale out of range (or other than 1 for ``perfect``
+        or a ``literal`` reader).
     """
     require(kind in PARTICIPANT_KINDS, "kind", "one of " + ", ".join(PARTICIPANT_KINDS), kind)
     require(keyboard_mode in KEYBOARD_MODES, "keyboard_mode", "one of " + ", ".join(KEYBOARD_MODES), keyboard_mode)
+    require(reading in KEYBOARD_READINGS, "reading", "one of " + ", ".join(KEYBOARD_READINGS), reading)
     error_scale = check_error_scale(error_scale)
+    if kind == "keyboard" and reading == "literal":
+        require(error_scale == 1.0, "error_scale", "1 for a literal reader (the cue, not their band, moves their keys)",
+                error_scale)
     if kind == "perfect":
         require(error_scale == 1.0, "error_scale", "1 for the perfect follower (it has no errors to scale)",
                 error_scale)
         return SyntheticInput(PerfectDriver(), vehicle, per_frame=False, label="perfect")
     if kind == "keyboard":
-        return KeyboardParticipant(KeyboardParticipantParams.draw(number), vehicle, keyboard_mode, error_scale)
+        return KeyboardParticipant(KeyboardParticipantParams.draw(number), vehicle, keyboard_mode, error_scale,
+                                   reading)
     params = PedalParticipantParams.draw(number)
     require(isinstance(seed, (int, np.integer)) and seed >= 0, "seed", "an integer >= 0", seed)
     return PedalParticipant(params, vehicle, np.random.default_rng([int(number), PEDAL_NOISE_STREAM, int(seed)]),

@@ -3,7 +3,9 @@
 A three-mode relay (Up, nothing, Down) with a dead band (the drawn band, or its own
 threshold without one), hysteresis and a minimum dwell between switches, pressing the
 arrow keys of a real :class:`study.lab.inputs.KeyboardInput` in its ``ramp`` or
-``lever`` mode (:class:`KeyboardParticipant`).
+``lever`` mode (:class:`KeyboardParticipant`). They read the HUD in one of
+:data:`KEYBOARD_READINGS`: judging the band themselves, or doing what the cue says
+(docs/design.md §11.1).
 """
 
 import math
@@ -11,6 +13,7 @@ from collections import deque
 from dataclasses import asdict
 
 from sim.params import KMH_PER_MPS, VehicleParams
+from sim.validation import require
 from sim.vehicle import resistance_mps2
 from study.lab.cue import SLOWING
 from study.lab.display import Display
@@ -20,6 +23,14 @@ from study.lab.participants.perception import DelayedDisplay, LightRule, approac
 
 TREND_WINDOW_S = 1.0
 """How far back a keyboard participant looks at the needle to judge its motion."""
+KEYBOARD_READINGS = ("band", "literal")
+"""How a keyboard participant reads the advice. ``band``: they judge the needle against
+the drawn band themselves and take the cue only as a veto (never speed up on "ease off"
+or "brake", never brake on "accelerate") and, on the ramp, as an urge to speed up inside
+the band. ``literal``: they do what the cue says, "accelerate" more throttle, "ease off"
+less throttle (never the brake), "brake" the brake, "hold" nothing, and judge the band
+themselves only where no cue is drawn or, but for "brake", when stopping for a light."""
+DEFAULT_KEYBOARD_READING = "band"
 
 
 class KeyboardParticipant:
@@ -36,6 +47,8 @@ class KeyboardParticipant:
         The band they accept is this many times wider about the marker, and their
         hysteresis and brake margin this many times larger (1: as drawn; a planted
         effect otherwise, docs/design.md §12.5).
+    reading : str
+        How they read the advice, one of :data:`KEYBOARD_READINGS`.
 
     Attributes
     ----------
@@ -48,9 +61,11 @@ class KeyboardParticipant:
     name = "synthetic"
 
     def __init__(self, params: KeyboardParticipantParams, vehicle: VehicleParams, mode: str = "ramp",
-                 error_scale: float = 1.0):
+                 error_scale: float = 1.0, reading: str = DEFAULT_KEYBOARD_READING):
         self.params, self.vehicle = params, vehicle
         self.error_scale = check_error_scale(error_scale)
+        require(reading in KEYBOARD_READINGS, "reading", "one of " + ", ".join(KEYBOARD_READINGS), reading)
+        self.reading = reading
         self.keys = (False, False)
         self.keyboard = KeyboardInput(mode=mode, keys=lambda: self.keys)
         self.eyes = DelayedDisplay(params.delay_s)
@@ -91,7 +106,9 @@ class KeyboardParticipant:
         band's top, they overshot it with each pulse and braked back down, hundreds of
         metres before a green they would not make; docs/design.md §11.1); braking for
         it (once faster than :meth:`LightRule.stop_speed_kmh`), never Up, and Down while
-        faster than that speed.
+        faster than that speed. A ``literal`` reader, not stopping, holds Up on
+        "accelerate" (as comfort allows), Down on "brake", and neither otherwise; stopping,
+        Down on "brake" too.
         """
         up, down = self.keys
         want = (False, False)
@@ -105,6 +122,9 @@ class KeyboardParticipant:
                 want_up = v < low or (urged and v <= high)
             want_up = want_up and cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2
             want_down = (v > high if down else v > high + f * p.brake_margin_kmh) and cue != "accelerate"
+            if self._obeys_cue(d, stopping):
+                want_up = cue == "accelerate" and self._accelerating_mps2() < p.comfort_accel_mps2
+                want_down = cue == "brake"
             if self.braking:
                 cap = self.light.stop_speed_kmh(d)
                 want_up = False
@@ -126,6 +146,9 @@ class KeyboardParticipant:
         to within half a step of the level that, with the car's resistance, gives the
         deceleration that stops the car where they aim
         (:meth:`LightRule.braking_decel_mps2`; the bar's effect they learned in practice).
+        A ``literal`` reader, not stopping, taps Up on "accelerate" (as comfort allows),
+        Down on "ease off" while on the throttle, Down on "brake" into the brake, and
+        nothing on "hold", whatever they judge of the band; stopping, Down on "brake" too.
         """
         if self.keys != (False, False) or d is None or now_s - self._changed_s < self.params.dwell_s - 1e-9:
             return False, False  # a tap is one read long
@@ -133,7 +156,12 @@ class KeyboardParticipant:
         low, high = self._band(d, stopping)
         ahead = v + p.lead_s * self.needle_kmh_per_s()
         tap = None
-        if ahead < low and d.cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2:
+        if self._obeys_cue(d, stopping):
+            if d.cue == "accelerate" and self._accelerating_mps2() < p.comfort_accel_mps2:
+                tap = "up"
+            elif (d.cue == "ease off" and d.throttle > 0) or d.cue == "brake":
+                tap = "down"
+        elif ahead < low and d.cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2:
             tap = "up"
         elif ahead > high and d.cue != "accelerate" and (d.throttle > 0
                                                            or v > high + self.error_scale * p.brake_margin_kmh):
@@ -154,6 +182,13 @@ class KeyboardParticipant:
             return False, False
         self._changed_s = now_s
         return tap == "up", tap == "down"
+
+    def _obeys_cue(self, d: Display, stopping: bool) -> bool:
+        """Whether the cue alone moves their keys now: a ``literal`` reader's, while a cue
+        is drawn and they are not stopping for a light, or when it says "brake" (which
+        their stop needs too: stopping by their own rule alone, they hold their approach
+        speed through it, into a car stopped at the light ahead that the cue brakes for)."""
+        return self.reading == "literal" and d.cue is not None and (not stopping or d.cue == "brake")
 
     def _band(self, d: Display, stopping: bool) -> tuple[float, float]:
         """The band they accept (:func:`approach_band_kmh`), ``error_scale`` times as wide about its aim."""
@@ -191,4 +226,5 @@ class KeyboardParticipant:
 
     def describe(self) -> dict:
         return {"device": "synthetic", "driver": "keyboard", "keyboard_mode": self.keyboard.mode,
-                "params": asdict(self.params), **scale_described(self.error_scale)}
+                "params": asdict(self.params), **scale_described(self.error_scale),
+                **({"reading": self.reading} if self.reading != DEFAULT_KEYBOARD_READING else {})}
