@@ -114,17 +114,18 @@ class KeyboardParticipant:
         want = (False, False)
         if d is not None:
             p, v, cue, f = self.params, d.speed_kmh, d.cue, self.error_scale
-            low, high = self._band(d, stopping)
-            urged = cue == "accelerate" and not stopping  # no speeding up towards a light they stop for
-            if up:
-                want_up = v < low + f * p.hysteresis_kmh or urged
-            else:
-                want_up = v < low or (urged and v <= high)
-            want_up = want_up and cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2
-            want_down = (v > high if down else v > high + f * p.brake_margin_kmh) and cue != "accelerate"
             if self._obeys_cue(d, stopping):
                 want_up = cue == "accelerate" and self._accelerating_mps2() < p.comfort_accel_mps2
                 want_down = cue == "brake"
+            else:
+                low, high = self._band(d, stopping)
+                urged = cue == "accelerate" and not stopping  # no speeding up towards a light they stop for
+                if up:
+                    want_up = v < low + f * p.hysteresis_kmh or urged
+                else:
+                    want_up = v < low or (urged and v <= high)
+                want_up = want_up and cue not in SLOWING and self._accelerating_mps2() < p.comfort_accel_mps2
+                want_down = (v > high if down else v > high + f * p.brake_margin_kmh) and cue != "accelerate"
             if self.braking:
                 cap = self.light.stop_speed_kmh(d)
                 want_up = False
