@@ -46,6 +46,7 @@ from assist.target import TargetSpeedConfig, target_speed
 from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
 from drivermodel.estimation import TransitionEstimator
+from sim.fuel_fit import OBJECTIVES
 from sim.messages import Advice, DriverResponse, Observation, Plan
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require
@@ -103,6 +104,10 @@ class MpcConfig:
         > 0: plan the drawn speeds for a participant who closes the gap to them in this
         many seconds (the HUD's preview; the marker formulation of
         :mod:`assist.mpc_problem`). 0, the default, plans the acceleration (the paper).
+    fuel_model : str
+        The fuel the cost prices: ``eq2``, the paper's (the default); ``hbefa4`` or
+        ``phemlight5``, the smooth fit of that SUMO model; ``sumo``, the mean of both fits;
+        or ``sumo-max``, their smooth maximum (:mod:`sim.fuel_fit`, docs/design.md §3.10).
     """
 
     horizon_steps: int = 10
@@ -118,6 +123,7 @@ class MpcConfig:
     safety_filter: bool = False
     reaction_steps: int = 0
     marker_tracking_s: float = 0.0
+    fuel_model: str = "eq2"
 
     def __post_init__(self):
         require(1 <= self.horizon_steps <= MAX_HORIZON_STEPS, "horizon_steps", f"an integer in 1..{MAX_HORIZON_STEPS}",
@@ -134,6 +140,8 @@ class MpcConfig:
         require(self.restart_below_mps >= 0, "restart_below_mps", "a number >= 0", self.restart_below_mps)
         require(0 <= self.reaction_steps < self.horizon_steps, "reaction_steps",
                 "an integer >= 0 and below horizon_steps", self.reaction_steps)
+        require(self.fuel_model in OBJECTIVES, "fuel_model", "one of " + ", ".join(OBJECTIVES),
+                self.fuel_model)
         require(self.marker_tracking_s == 0 or 0.5 <= self.marker_tracking_s <= 10, "marker_tracking_s",
                 "0 (the acceleration is planned) or a time in [0.5, 10] s", self.marker_tracking_s)
 
@@ -158,10 +166,11 @@ class ProblemLibrary:
         tracking = config.marker_tracking_s
         delay = delay_steps if tracking else 0
         key = (vehicle, fuel, config.weights, config.smoothing, config.horizon_steps, step_s, capacity, with_response,
-               tracking, delay)
+               tracking, delay, config.fuel_model)
         if key not in cls._problems:
             cls._problems[key] = MpcProblem(vehicle, fuel, config.weights, config.smoothing,
-                                            config.horizon_steps, step_s, capacity, with_response, tracking, delay)
+                                            config.horizon_steps, step_s, capacity, with_response, tracking, delay,
+                                            config.fuel_model)
         options = {"sqp": {"continuation": config.continuation_mps2},
                    "sqp-rescue": {"continuation": (2.0 * config.smoothing.zeta_width_mps2,)},
                    "ipopt-backup": {"warm_start": True}}

@@ -10,7 +10,9 @@ numbers stay exactly as they were. u^f is rolled out with the model of ``sim`` (
 Eq. 2) under smoothed ops. The cost is the probability-weighted sum over scenarios of, at
 each step j = 0..M-1 (state x_j before and x_{j+1} after the step's control):
 
-* ``c1 fuel(v_j, u^f_j) / (v_j + 1 m/s)``: fuel per metre (the +1 m/s guards v = 0);
+* ``c1 fuel(v_j, u^f_j) / (v_j + 1 m/s)``: fuel per metre (the +1 m/s guards v = 0),
+  with fuel by Eq. 2 or, with ``fuel_model``, by the smooth fit of a SUMO model
+  (:mod:`sim.fuel_fit`, docs/design.md §3.10);
 * ``c2(gap) max(0, R)^2`` with ``R = S0 + t_hd (v_i - v_j) + (s_i - s_j)`` of Eq. 3 at
   x_{j+1}, ``c2(gap) = c2 (1 - tanh((gap - S0) / (2 * gap_scale)))``, which is
   ``2 c2 / (1 + exp((gap - S0) / gap_scale))`` written without overflow;
@@ -57,6 +59,7 @@ import numpy as np
 
 from assist.smoothing import SmoothOps, smooth_positive
 from sim.fuel import fuel_rate_mlps
+from sim.fuel_fit import objective_rate_mlps
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require, require_non_negative, require_positive
 from sim.vehicle import resistance_mps2, step as vehicle_step
@@ -245,6 +248,10 @@ class MpcProblem:
     tracking_delay_steps : int
         d of the marker formulation: the first d decisions are the committed commands, and
         the tracker reads the speed d steps before the step it acts in.
+    fuel_model : str
+        The fuel of the cost: ``eq2`` (the paper's, under the smoothed ops), a model of
+        :data:`sim.fuel_fit.FITTED_MODELS` (its smooth fit), ``sumo`` (the mean of those fits) or
+        ``sumo-max`` (their smooth maximum; :func:`sim.fuel_fit.objective_rate_mlps`).
     """
 
     HEAD = 11
@@ -256,7 +263,7 @@ class MpcProblem:
 
     def __init__(self, vehicle: VehicleParams, fuel: FuelParams, weights: MpcWeights, smoothing: SmoothOps,
                  horizon: int, step_s: float, capacity: int, with_response: bool = False, tracking_s: float = 0.0,
-                 tracking_delay_steps: int = 0):
+                 tracking_delay_steps: int = 0, fuel_model: str = "eq2"):
         require(tracking_s >= 0, "tracking_s", "a number >= 0", tracking_s)
         require(0 <= tracking_delay_steps < horizon, "tracking_delay_steps", "an integer in [0, horizon)",
                 tracking_delay_steps)
@@ -264,6 +271,7 @@ class MpcProblem:
         self.horizon, self.step_s, self.capacity = horizon, step_s, capacity
         self.tracking_s, self.tracking_delay = float(tracking_s), int(tracking_delay_steps) if tracking_s else 0
         self.with_response = with_response or self.tracking_s > 0
+        self.fuel_model = fuel_model
         self.n_common = self.HEAD + 3 * horizon
         self.n_params = self.n_common + capacity * (horizon + 1)
         u = ca.SX.sym("u", horizon)
@@ -291,7 +299,8 @@ class MpcProblem:
                 uf = self._saturated(gain * y + errors[j])
             else:
                 uf = u[j] + errors[j]
-            fuel_rate = fuel_rate_mlps(v, uf, self.vehicle, self.fuel, ops)
+            fuel_rate = fuel_rate_mlps(v, uf, self.vehicle, self.fuel, ops) if self.fuel_model == "eq2" \
+                else objective_rate_mlps(self.fuel_model, v, uf, self.vehicle, ca.tanh, ca.sqrt)
             s_next, v_next = vehicle_step(s, v, uf, dt, self.vehicle, ops)
             gap = lead_s[j] - s_next
             r = w.standstill_gap_m + w.time_headway_s * (v_next - lead_v[j]) - gap

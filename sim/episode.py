@@ -8,7 +8,8 @@ One control step (docs/design.md §2), leader first:
 3. its driver applies u^f(k) = u(k) + omega(k), clipped to the vehicle's bounds;
 
 then every vehicle is integrated by Eq. 1 and fuel is accumulated by Eq. 2. The
-measured error u^f(k) - u(k) reaches the controller at the next step.
+measured error u^f(k) - u(k) reaches the controller at the next step. After the last
+step each vehicle's trace is scored by the world's other fuel models too.
 """
 
 from collections.abc import Callable, Sequence
@@ -19,6 +20,7 @@ import pandas as pd
 
 from sim.backend import SCALAR
 from sim.fuel import fuel_rate_mlps
+from sim.fuel_models import score_traces
 from sim.lights import Road
 from sim.messages import Advice, Observation, V2VMessage
 from sim.metrics import VehicleMetrics, vehicle_metrics
@@ -130,15 +132,19 @@ def run_episode(world: WorldConfig, controllers: Sequence[Controller], drivers: 
          for light in road.lights for phase, start, end in light.schedule(end_s)],
         columns=["light", "position_m", "phase", "start_s", "end_s"])
     route_end_m = world.road.first_light_m + (world.route_light - 1) * world.road.light_spacing_m
+    by_vehicle = [trajectory[trajectory["vehicle"] == i + 1] for i in range(n)]
+    scores = score_traces([(rows["speed_mps"].to_numpy(), rows["applied_control_mps2"].to_numpy())
+                           for rows in by_vehicle], dt, vp, fp, world.scoring)
     metrics = tuple(
         vehicle_metrics(
             vehicle=i + 1,
-            rows=trajectory[trajectory["vehicle"] == i + 1],
+            rows=by_vehicle[i],
             final_position_m=positions[i],
             final_gap_m=(positions[i - 1] - positions[i] - vp.length_m) if i > 0 else None,
             crossings=crossings_df[crossings_df["vehicle"] == i + 1],
             route_end_m=route_end_m,
             step_s=dt,
+            scores=scores[i],
         )
         for i in range(n))
     return EpisodeResult(seed, world, trajectory, lights_df, crossings_df,

@@ -13,11 +13,36 @@ import numpy as np
 import pandas as pd
 
 from sim.fuel import miles_per_gallon
+from sim.fuel_models import EQ2_CLASS, FUEL_MODELS, NOT_AVAILABLE, FuelScores
 
 STOPPED_MPS = 0.1
 """Below this speed a vehicle counts as standing (idling)."""
 MOVING_MPS = 1.0
 """A new stop is counted only after the vehicle has exceeded this speed again."""
+
+
+@dataclass(frozen=True)
+class FuelEconomy:
+    """One vehicle's fuel in one episode under one fuel model (docs/design.md §3.10).
+
+    Attributes
+    ----------
+    model : str
+        ``eq2``, ``hbefa4`` or ``phemlight5``.
+    vehicle_class : str
+        The class the model scored with.
+    fuel_ml, mpg :
+        Over the whole episode (fixed time).
+    route_fuel_ml, route_mpg :
+        From the start to the route's end, or ``None`` if the vehicle never got there.
+    """
+
+    model: str
+    vehicle_class: str
+    fuel_ml: float
+    mpg: float
+    route_fuel_ml: float | None
+    route_mpg: float | None
 
 
 @dataclass(frozen=True)
@@ -57,6 +82,9 @@ class VehicleMetrics:
         Median number of error scenarios per solve, or ``None``.
     covered_probability_median :
         Median probability mass of the scenario tree, or ``None`` without trees.
+    economy : tuple of FuelEconomy
+        Fuel under each model scored, ``eq2`` first (its figures equal ``fuel_ml``,
+        ``mpg``, ``route_fuel_ml`` and ``route_mpg``).
     """
 
     id: int
@@ -78,6 +106,25 @@ class VehicleMetrics:
     solve_ms_p95: float | None
     scenarios_median: float | None
     covered_probability_median: float | None
+    economy: tuple[FuelEconomy, ...] = ()
+
+    def by_model(self) -> dict:
+        """Flat fields of every fuel model: ``mpg_<model>``, ``route_mpg_<model>``, ``fuel_ml_<model>`` and
+        ``route_fuel_ml_<model>`` for each of :data:`sim.fuel_models.FUEL_MODELS`, holding
+        :data:`sim.fuel_models.NOT_AVAILABLE` for a model that was not scored."""
+        scored = {e.model: e for e in self.economy}
+        fields = {}
+        for model in FUEL_MODELS:
+            e = scored.get(model)
+            for name in ECONOMY_FIELDS:
+                fields[f"{name}_{model}"] = NOT_AVAILABLE if e is None else getattr(e, name)
+        return fields
+
+
+ECONOMY_FIELDS = ("mpg", "route_mpg", "fuel_ml", "route_fuel_ml")
+"""The figures of :class:`FuelEconomy` that results carry per model, as ``<figure>_<model>``."""
+MODEL_COLUMNS = tuple(f"{name}_{model}" for model in FUEL_MODELS for name in ECONOMY_FIELDS)
+"""Every per-model column of a summary table."""
 
 
 def count_stops(speeds_mps: np.ndarray) -> int:
@@ -99,21 +146,25 @@ def count_collisions(gaps_m: np.ndarray) -> int:
 
 
 def vehicle_metrics(vehicle: int, rows: pd.DataFrame, final_position_m: float, final_gap_m: float | None,
-                    crossings: pd.DataFrame, route_end_m: float, step_s: float) -> VehicleMetrics:
-    """Metrics of one vehicle from its trajectory rows and stop-line crossings."""
+                    crossings: pd.DataFrame, route_end_m: float, step_s: float,
+                    scores: FuelScores | None = None) -> VehicleMetrics:
+    """Metrics of one vehicle from its trajectory rows and stop-line crossings.
+
+    ``scores`` holds the vehicle's fuel per step under each model scored; without it,
+    Eq. 2's ``fuel_ml`` column alone.
+    """
     speed = rows["speed_mps"].to_numpy()
-    fuel = rows["fuel_ml"].to_numpy()
     start_m = float(rows["position_m"].iloc[0])
     distance = final_position_m - start_m
-    fuel_total = float(fuel.sum())
+    if scores is None:
+        scores = FuelScores({"eq2": rows["fuel_ml"].to_numpy()}, {"eq2": EQ2_CLASS})
 
-    travel_time = route_fuel = route_mpg = None
+    travel_time = None
     if start_m < route_end_m <= final_position_m:
-        t_cross = _crossing_time(rows, route_end_m, final_position_m, step_s)
-        k = int(t_cross // step_s)
-        route_fuel = float(fuel[:k].sum() + fuel[k] * (t_cross - k * step_s) / step_s) if k < len(fuel) \
-            else fuel_total
-        travel_time, route_mpg = t_cross, miles_per_gallon(route_end_m - start_m, route_fuel)
+        travel_time = _crossing_time(rows, route_end_m, final_position_m, step_s)
+    economy = tuple(_economy(model, fuel, scores.vehicle_class[model], distance, route_end_m - start_m, travel_time,
+                             step_s) for model, fuel in scores.step_fuel_ml.items())
+    eq2 = next(e for e in economy if e.model == "eq2")
 
     gaps = rows["gap_m"].to_numpy()
     if final_gap_m is None:
@@ -132,11 +183,11 @@ def vehicle_metrics(vehicle: int, rows: pd.DataFrame, final_position_m: float, f
     return VehicleMetrics(
         id=vehicle,
         distance_m=distance,
-        fuel_ml=fuel_total,
-        mpg=miles_per_gallon(distance, fuel_total),
+        fuel_ml=eq2.fuel_ml,
+        mpg=eq2.mpg,
         travel_time_s=travel_time,
-        route_fuel_ml=route_fuel,
-        route_mpg=route_mpg,
+        route_fuel_ml=eq2.route_fuel_ml,
+        route_mpg=eq2.route_mpg,
         idle_s=float(np.count_nonzero(speed < STOPPED_MPS) * step_s),
         stops=count_stops(speed),
         red_violations=int((crossings["phase"] == "red").sum()),
@@ -149,7 +200,21 @@ def vehicle_metrics(vehicle: int, rows: pd.DataFrame, final_position_m: float, f
         solve_ms_p95=float(np.percentile(solve, 95)) if solve.size else None,
         scenarios_median=float(np.median(scenarios)) if scenarios.size else None,
         covered_probability_median=float(np.median(coverage)) if coverage.size else None,
+        economy=economy,
     )
+
+
+def _economy(model: str, fuel: np.ndarray, vehicle_class: str, distance_m: float, route_m: float,
+             travel_time_s: float | None, step_s: float) -> FuelEconomy:
+    """A model's figures from its fuel per step; the route's fuel counts the crossing step pro rata."""
+    total = float(np.sum(fuel))
+    route_fuel = route_mpg = None
+    if travel_time_s is not None:
+        k = int(travel_time_s // step_s)
+        route_fuel = float(fuel[:k].sum() + fuel[k] * (travel_time_s - k * step_s) / step_s) if k < len(fuel) \
+            else total
+        route_mpg = miles_per_gallon(route_m, route_fuel)
+    return FuelEconomy(model, vehicle_class, total, miles_per_gallon(distance_m, total), route_fuel, route_mpg)
 
 
 def _crossing_time(rows: pd.DataFrame, line_m: float, final_position_m: float, step_s: float) -> float:

@@ -2,6 +2,7 @@
 
 from dataclasses import dataclass, replace
 
+from sim.fuel_models import ScoringConfig
 from sim.lights import RoadConfig
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require
@@ -47,6 +48,8 @@ class WorldConfig:
         Control period Delta t, also the integration step of headless episodes.
     route_light : int
         The light whose stop line ends the fixed route of docs/design.md §3.9.
+    scoring : ScoringConfig
+        The fuel models that score every vehicle's trace besides Eq. 2 (docs/design.md §3.10).
     """
 
     duration_s: float = 400.0
@@ -56,6 +59,7 @@ class WorldConfig:
     vehicle: VehicleParams = VehicleParams()
     fuel: FuelParams = FuelParams()
     fleet: FleetConfig = FleetConfig()
+    scoring: ScoringConfig = ScoringConfig()
 
     def __post_init__(self):
         require(self.step_s > 0, "step_s", "a number > 0", self.step_s)

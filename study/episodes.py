@@ -8,6 +8,7 @@ from assist.error_models import error_model_for
 from assist.glosa import GlosaController
 from assist.mpc_controller import MpcController
 from drivermodel.estimation import DirichletPrior, TransitionEstimator
+from drivermodel.free_driving import FreeDriver
 from drivermodel.profile import ProfileError
 from drivermodel.synthetic import make_driver
 from sim.episode import EpisodeResult, run_episode
@@ -21,6 +22,8 @@ TREE_STREAM = 3
 def build_controllers(scenario: Scenario, drivers: list, seed: int) -> list:
     """One controller per vehicle, leader first, as the scenario names."""
     world, cfg = scenario.world, scenario.controller
+    if cfg.name == "none":
+        return [FreeDriver(world.vehicle, cfg.free_driving) for _ in drivers]
     glosa = [GlosaController(world.vehicle, cfg.glosa, cfg.target) for _ in drivers]
     if cfg.name == "glosa":
         return glosa

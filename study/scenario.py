@@ -19,6 +19,7 @@ from assist.mpc_controller import MPC_CONTROLLERS, MpcConfig
 from assist.target import TargetSpeedConfig
 from driverloop_data import resource
 from drivermodel.estimation import LearningConfig
+from drivermodel.free_driving import FreeDrivingConfig
 from drivermodel.profile import SHIPPED_PROFILES, ProfileError, load_profile
 from drivermodel.synthetic import DriverConfig
 from sim.validation import InvalidField, require
@@ -27,7 +28,8 @@ from study.configfile import build, read_toml
 from study.errors import InputError
 from study.names import NAME_FORM, NAME_PATTERN
 
-CONTROLLER_NAMES = ("glosa",) + MPC_CONTROLLERS
+CONTROLLER_NAMES = ("glosa",) + MPC_CONTROLLERS + ("none",)
+"""Every controller: ``none`` is driving without advice (:mod:`drivermodel.free_driving`)."""
 SHIPPED_SCENARIOS = ("paper-1", "paper-2")
 
 MAX_DURATION_S = 7200.0
@@ -55,7 +57,8 @@ class ControllerConfig:
     Attributes
     ----------
     name : str
-        ``glosa`` or one of the MPC family (ideal, passive, smpc, ce, frozen, oracle).
+        ``glosa``, one of the MPC family (ideal, passive, smpc, ce, frozen, oracle), or
+        ``none``, the driver's own driving without advice (the control condition).
         ``ideal`` is passive planning with a driver who makes no error.
     profile : str
         The driver model the controller plans with (a profile name or file); empty means
@@ -70,6 +73,7 @@ class ControllerConfig:
     target: TargetSpeedConfig = TargetSpeedConfig()
     glosa: GlosaConfig = GlosaConfig()
     mpc: MpcConfig = MpcConfig()
+    free_driving: FreeDrivingConfig = FreeDrivingConfig()
 
     def __post_init__(self):
         require(self.name in CONTROLLER_NAMES, "name", "one of " + ", ".join(CONTROLLER_NAMES), self.name)
@@ -172,7 +176,7 @@ def load_scenario(name_or_path: str, settings: tuple[str, ...] = ()) -> Scenario
     for setting in settings:
         apply_setting(data, setting)
     source = str(path) + (f" (with --set {' '.join(settings)})" if settings else "")
-    return checked(build(Scenario, data, source))
+    return checked(build(Scenario, data, source), source)
 
 
 def scenario_path(name_or_path: str) -> Path:
@@ -274,10 +278,11 @@ def controller_model(scenario: Scenario):
         raise InputError(f"controller.profile: {exc}") from None
 
 
-def checked(scenario: Scenario) -> Scenario:
-    """The scenario made consistent and its driver profiles read successfully.
+def checked(scenario: Scenario, source: str = "") -> Scenario:
+    """The scenario made consistent, its driver profiles read and its fuel models computable here.
 
     ``ideal`` is defined by a driver who makes no error, so its driver is ``perfect``.
+    ``source`` names the file in an error.
     """
     if scenario.controller.name == "ideal" and scenario.driver.kind != "perfect":
         scenario = replace(scenario, driver=replace(scenario.driver, kind="perfect"))
@@ -289,6 +294,11 @@ def checked(scenario: Scenario) -> Scenario:
     except ProfileError as exc:
         raise InputError(f"driver.profile: {exc}") from None
     controller_model(scenario)
+    try:
+        scenario.world.scoring.check()
+    except InvalidField as exc:
+        raise InputError(f"{source + ': ' if source else ''}world.scoring.{exc.field}: expected {exc.expected}, "
+                         f"got {exc.got!r}") from None
     return scenario
 
 

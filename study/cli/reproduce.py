@@ -3,6 +3,8 @@
 from assist.mpc_controller import MPC_CONTROLLERS
 from sim import software_version
 from sim.files import write_json_atomically
+from sim.fuel_models import NOT_AVAILABLE
+from sim.sumo_emissions import sumo_available, sumo_version
 from study.cli._outputs import output_folder
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
@@ -11,7 +13,7 @@ from study.headless.figures import plot_reproduction
 from study.headless.report import build_report
 from study.headless.tasks import EpisodeFolder, EpisodeTask, collect, run_pending
 from study.names import MAX_SEED, checked_name
-from study.scenario import load_scenario, scenario_labels, with_overrides
+from study.scenario import CONTROLLER_NAMES, load_scenario, scenario_labels, with_overrides
 
 MAX_RUNS = 10_000
 """The most paired seeds a reproduction accepts (``--runs``)."""
@@ -68,9 +70,9 @@ def run(args) -> int:
     if args.label:
         checked_name(args.label, "--label")
     controllers = [c.strip() for c in args.controllers.split(",") if c.strip()]
-    unknown = [c for c in controllers if c not in MPC_CONTROLLERS + ("glosa",)]
+    unknown = [c for c in controllers if c not in CONTROLLER_NAMES]
     if unknown or not controllers:
-        raise InputError(f"--controllers: expected names among {', '.join(MPC_CONTROLLERS + ('glosa',))}, "
+        raise InputError(f"--controllers: expected names among {', '.join(CONTROLLER_NAMES)}, "
                          f"got {args.controllers!r}")
     checked_scheduler(args.scheduler)
     scenarios = scenario_names(args.scenarios)
@@ -97,6 +99,9 @@ def run(args) -> int:
                 f"p_th {first.controller.mpc.tree.p_th:g}, K {first.controller.mpc.tree.k})",
         "discount_per_step": first.controller.mpc.discount_per_step,
         "discounted": list(first.controller.mpc.discounted),
+        "fuel_models": list(first.world.scoring.scored()),
+        "fuel_classes": {m: first.world.scoring.vehicle_class(m) for m in first.world.scoring.scored()},
+        "sumo_version": sumo_version() if sumo_available() else NOT_AVAILABLE,
         "wall_time_s": wall, "episodes_run": len(pending),
         "workers": args.scheduler or args.workers,
         "software_version": software_version(), "episodes": str(out / "episodes"),

@@ -63,7 +63,8 @@ def run(args) -> int:
     else:
         print(title)
         print(vehicle_table(summary))
-        print(f"mpg is fixed-time (after {scenario.world.duration_s:g} s); route_mpg and travel_time_s are to "
-              f"light {scenario.world.route_light}.")
+        print(f"mpg_<model> is fixed-time (after {scenario.world.duration_s:g} s); route_mpg_<model> and "
+              f"travel_time_s are to light {scenario.world.route_light}; fuel models and classes: "
+              + ", ".join(f"{m} ({c})" for m, c in summary["fuel_classes"].items()) + ".")
         print(f"wrote {out}/: trajectory.parquet summary.json space_time.png speeds.png")
     return 0

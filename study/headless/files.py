@@ -12,6 +12,9 @@ import pandas as pd
 from sim import software_version
 from sim.episode import EpisodeResult
 from sim.files import write_json_atomically
+from sim.fuel_models import FUEL_MODELS, NOT_AVAILABLE
+from sim.metrics import VehicleMetrics
+from sim.sumo_emissions import sumo_available, sumo_version
 from study.scenario import Scenario
 
 
@@ -20,7 +23,9 @@ def episode_summary(result: EpisodeResult, scenario: Scenario, source: str) -> d
 
     Fuel economy is reported both ways (docs/design.md §3.9): ``mpg`` is the paper's fixed-time
     figure after ``duration_s``; ``route_mpg`` and ``travel_time_s`` are over the fixed
-    route that ends at light ``route_light``.
+    route that ends at light ``route_light``. Each vehicle carries them under every fuel
+    model too (``mpg_<model>``, ``route_mpg_<model>``, docs/design.md §3.10), and
+    ``fuel_classes`` names the vehicle class each model scored with.
     """
     return {
         "scenario": scenario.name,
@@ -34,10 +39,12 @@ def episode_summary(result: EpisodeResult, scenario: Scenario, source: str) -> d
         "route_end_m": scenario.world.road.first_light_m
         + (scenario.world.route_light - 1) * scenario.world.road.light_spacing_m,
         "software_version": software_version(),
+        "sumo_version": sumo_version() if sumo_available() else NOT_AVAILABLE,
         "python": platform.python_version(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "config": dataclasses.asdict(scenario),
-        "vehicles": [_finite(dataclasses.asdict(m)) for m in result.vehicles],
+        "fuel_classes": {e.model: e.vehicle_class for e in result.vehicles[0].economy},
+        "vehicles": [_finite(vehicle_record(m)) for m in result.vehicles],
         "events": int(len(result.events)),
     }
 
@@ -77,11 +84,20 @@ def write_episode(result: EpisodeResult, summary: dict, out: Path,
     return paths
 
 
+def vehicle_record(metrics: VehicleMetrics) -> dict:
+    """One vehicle's metrics as flat fields: every metric, and each fuel model's as ``<figure>_<model>``."""
+    record = dataclasses.asdict(metrics)
+    del record["economy"]
+    return {**record, **metrics.by_model()}
+
+
 def vehicle_table(summary: dict) -> str:
-    """The per-vehicle table printed after a simulation."""
+    """The per-vehicle table printed after a simulation: mpg under each fuel model scored."""
     rows = pd.DataFrame(summary["vehicles"]).set_index("id")
-    shown = rows[["distance_m", "fuel_ml", "mpg", "route_mpg", "travel_time_s", "idle_s", "stops",
-                  "red_violations", "min_gap_m", "collisions", "rms_tracking_error_mps2"]]
+    models = [m for m in FUEL_MODELS if m in summary.get("fuel_classes", {"eq2": ""})]
+    shown = rows[["distance_m", "travel_time_s", "stops", "idle_s"] + [f"mpg_{m}" for m in models]
+                 + [f"route_mpg_{m}" for m in models] + ["red_violations", "min_gap_m", "collisions",
+                                                         "rms_tracking_error_mps2"]]
     return shown.to_string(float_format=lambda x: f"{x:.2f}", na_rep="-")
 
 

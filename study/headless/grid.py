@@ -30,13 +30,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from assist.mpc_controller import MPC_CONTROLLERS
 from sim.validation import require
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.headless.tasks import EpisodeTask
 from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN, checked_name
-from study.scenario import apply_setting, load_scenario, scenario_labels, scenario_path, with_overrides
+from study.scenario import CONTROLLER_NAMES, apply_setting, load_scenario, scenario_labels, scenario_path, with_overrides
 
 MAX_SEEDS = 10_000
 """The most seeds a grid may list or count."""
@@ -95,7 +94,7 @@ class Grid:
     variants: tuple[Variant, ...] = (Variant(),)
 
     def __post_init__(self):
-        known = MPC_CONTROLLERS + ("glosa",)
+        known = CONTROLLER_NAMES
         require(all(c in known for c in self.controllers) and self.controllers, "controllers",
                 "names among " + ", ".join(known), list(self.controllers))
         require(len(self.scenarios) >= 1, "scenarios", "at least one scenario")

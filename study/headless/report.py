@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from study.headless.fuel_report import fuel_model_section, scored_models
 from study.statistics import BOOTSTRAP_METHOD, Estimate, gap_recovered, paired_difference, ranked, verdict
 
 PAPER_MPG = {
@@ -320,6 +321,16 @@ def conclusions(summary: pd.DataFrame, scenarios: list[str], episodes: Path | No
     return lines[1:]
 
 
+def numeric(summary: pd.DataFrame, column: str) -> pd.DataFrame:
+    """The summary with ``column`` as numbers ("not available" cells become NaN)."""
+    return summary.assign(**{column: pd.to_numeric(summary[column], errors="coerce")})
+
+
+def vehicle_class(meta: dict, model: str) -> str:
+    """The vehicle class a model scored with, from ``meta.json``."""
+    return meta.get("fuel_classes", {}).get(model, "class not recorded")
+
+
 def seed_range(seeds: list[int]) -> str:
     seeds = sorted(int(s) for s in seeds)
     if seeds == list(range(seeds[0], seeds[-1] + 1)):
@@ -369,6 +380,9 @@ def build_report(summary: pd.DataFrame, meta: dict) -> str:
         lines += mean_std_table(summary, scenario, "distance_m", digits=0)
         lines += ["", "Fixed route: mpg to the route's end:", ""]
         lines += mean_std_table(summary, scenario, "route_mpg")
+        for model in (m for m in scored_models(summary) if m != "eq2"):
+            lines += ["", f"Fixed route: mpg to the route's end under {model} ({vehicle_class(meta, model)}):", ""]
+            lines += mean_std_table(numeric(summary, f"route_mpg_{model}"), scenario, f"route_mpg_{model}")
         lines += ["", "Fixed route: time to the route's end (s):", ""]
         lines += mean_std_table(summary, scenario, "travel_time_s", digits=1)
         if "passive" in controllers:
@@ -379,6 +393,9 @@ def build_report(summary: pd.DataFrame, meta: dict) -> str:
             lines += gap_table(summary, scenario, methods, gaps)
         lines += ["", "### Ordering", ""]
         lines += ordering_lines(summary, scenario)
+    by_model = fuel_model_section(summary, scenarios, meta["route_light"])
+    if by_model:
+        lines += [""] + by_model
     episodes = Path(meta["episodes"]) if meta.get("episodes") else None
     found = conclusions(summary, scenarios, episodes, gaps)
     if found:

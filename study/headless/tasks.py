@@ -26,10 +26,14 @@ import pyarrow.parquet
 
 from sim import software_version
 from sim.files import write_json_atomically
+from sim.fuel_models import SUMO_MODELS
+from sim.metrics import MODEL_COLUMNS
+from sim.sumo_emissions import sumo_version
 from study.episodes import run_scenario
 from study.errors import InputError
 from study.executor import run_all
 from study.fingerprint import configuration_hash, first_difference, short
+from study.headless.files import vehicle_record
 from study.scenario import Scenario
 
 SUMMARY_COLUMNS = (
@@ -37,7 +41,7 @@ SUMMARY_COLUMNS = (
     "red_violations", "collisions", "min_gap_m", "fallbacks", "solve_ms_median", "solve_ms_p95",
     "scenarios_median", "covered_probability_median", "route_mpg", "route_fuel_ml", "travel_time_s",
     "rms_tracking_error_mps2", "filtered_steps",
-)
+) + MODEL_COLUMNS
 
 @dataclass(frozen=True)
 class EpisodeTask:
@@ -69,9 +73,12 @@ class EpisodeTask:
         return f"{self.name}__{self.controller}__seed{self.seed:04d}"
 
     def configuration(self) -> dict:
-        """What the episode's numbers depend on: the resolved scenario, the seed and the
-        software version (JSON-able)."""
-        return {"scenario": asdict(self.scenario), "seed": self.seed, "software_version": software_version()}
+        """What the episode's numbers depend on: the resolved scenario, the seed, the
+        software version and, when SUMO scores it, SUMO's (JSON-able)."""
+        configuration = {"scenario": asdict(self.scenario), "seed": self.seed, "software_version": software_version()}
+        if any(m in SUMO_MODELS for m in self.scenario.world.scoring.scored()):
+            configuration["sumo_version"] = sumo_version()
+        return configuration
 
 
 @dataclass(frozen=True)
@@ -102,7 +109,7 @@ def run_episode_task(task: EpisodeTask) -> EpisodeOutcome:
     result = run_scenario(task.scenario, task.seed)
     records = []
     for m in result.vehicles:
-        metrics = asdict(m)
+        metrics = vehicle_record(m)
         metrics["vehicle"] = metrics.pop("id")
         records.append({"scenario": task.name, "controller": task.controller, "seed": task.seed,
                         **{k: metrics[k] for k in SUMMARY_COLUMNS if k in metrics}})
