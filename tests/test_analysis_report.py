@@ -384,9 +384,9 @@ def test_the_report_of_recordings_read_and_analyzed_quotes_its_tables(tmp_path):
     assert not re.search(r"\bnan\b", report, re.I)
     cells = set(re.findall(r"[+-]?\d+(?:\.\d+)?", tables_part(report)))
     assert [n for n in re.findall(r"[+-]?\d+\.\d+", section(report, "Conclusions")) if n not in cells] == []
-    unbalanced, safety, *reading = weaknesses(analysis)  # 4 participants in 4 of the default protocol's 6 groups
-    assert unbalanced.startswith("The counterbalancing groups are unbalanced: group 1 holds 1 participant, ")
-    assert "; 2 of the protocol's 6 groups hold nobody" in unbalanced
+    unbalanced, safety, *reading = weaknesses(analysis)  # 4 participants in 3 of the default protocol's 4 groups
+    assert unbalanced.startswith("The counterbalancing groups are unbalanced: group 0 holds 1 participant, ")
+    assert "; 1 of the protocol's 4 groups holds nobody" in unbalanced
     late = analysis.study.runs["late_solves"]
     assert safety.startswith(f"The recordings hold {late.sum()} late solves in {(late > 0).sum()} runs: ")
     assert reading and all(w.startswith("Reading the recordings:") for w in reading)

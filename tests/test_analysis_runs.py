@@ -265,11 +265,11 @@ def protocol_warnings(study) -> list[str]:
     return [w for w in study.warnings if "counterbalancing groups" in w]
 
 
-def test_runs_of_the_default_protocol_have_its_six_counterbalancing_groups(tmp_path):
+def test_runs_of_the_default_protocol_have_its_four_counterbalancing_groups(tmp_path):
     write_session(tmp_path, "P01", dict(passive=30.0, personalised=33.0, **{"paper-smpc": 31.0}))
     write_session(tmp_path, "P02", dict(passive=40.0, personalised=41.0, **{"paper-smpc": 42.0}))
     study = read_study(tmp_path)
-    assert study.protocol_groups == distinct_orders(len(load_protocol(None).blocks)) == 6
+    assert study.protocol_groups == distinct_orders(len(load_protocol(None).blocks)) == 4
     assert protocol_warnings(study) == []
 
 
@@ -490,7 +490,7 @@ def test_the_default_protocol_is_read_for_its_structure_without_loading_its_scen
     monkeypatch.setattr(protocol, "load_scenario", never)
     write_session(tmp_path, "P01", dict(passive=30.0, personalised=33.0, **{"paper-smpc": 31.0}))
     study = read_study(tmp_path)
-    assert study.protocol_groups == 6 and protocol_warnings(study) == []
+    assert study.protocol_groups == 4 and protocol_warnings(study) == []
 
 
 def test_a_sidecar_larger_than_the_bound_is_refused_reading_no_more_than_the_bound(tmp_path, monkeypatch):

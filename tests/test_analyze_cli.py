@@ -31,10 +31,11 @@ RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusio
 
 
 def write_study(root: Path, older_layout=()) -> Path:
-    """Four participants, each a practice block and the three conditions in their own order
+    """Four participants in groups 1, 2, 0, 1 of the default protocol (its group 3 empty), each a practice
+    block and three of its conditions in their own order
     (in ``ses-1/`` itself for those of ``older_layout``, as recorded before the ``beh/`` folder)."""
     for (participant, mpg), order in zip(MPG.items(), ORDERS):
-        write_session(root, participant, mpg, order=order, group=int(participant[1:]),
+        write_session(root, participant, mpg, order=order, group=int(participant[1:]) % 3,
                       older_layout=participant in older_layout)
     return root
 
@@ -123,7 +124,7 @@ def test_one_analyze_runs_the_checks_once_for_the_report_and_the_json(tmp_path, 
         monkeypatch.setattr(module, "all_checks", counted)
     root = write_study(tmp_path / "lab-data")
     status, stdout, _ = analyzed(["analyze", str(root), "--out", str(tmp_path / "analysis"), "--json"])
-    assert status == 0 and json.loads(stdout)["flags"]["empty_groups"] == 2
+    assert status == 0 and json.loads(stdout)["flags"]["empty_groups"] == 1
     assert len(calls) == 1
 
 
@@ -133,9 +134,9 @@ def test_json_flags_and_weaknesses_are_the_reports_own_checks(analysis):
     weak = (out / "report.md").read_text().split("## What weakens the result\n")[1].split("Checked without")[0]
     assert [line[2:] for line in weak.splitlines() if line.startswith("- ")] == document["weaknesses"]
     flags = document["flags"]
-    # four participants in groups 1-4 of the default protocol's six: two groups hold nobody
-    assert flags["unbalanced_groups"] is True and flags["empty_groups"] == 2
-    assert any("2 of the protocol's 6 groups hold nobody" in s for s in document["weaknesses"])
+    # four participants in groups 0-2 of the default protocol's four: one group holds nobody
+    assert flags["unbalanced_groups"] is True and flags["empty_groups"] == 1
+    assert any("1 of the protocol's 4 groups holds nobody" in s for s in document["weaknesses"])
     assert flags["aborted_runs"] == flags["running_runs"] == flags["few_steps_runs"] == 0
     assert flags["fixed_order"] is False and flags["fitted_without_position"] == []
     assert flags["reading_warnings"] == len(document["warnings"]) == 2
@@ -150,7 +151,7 @@ def test_warnings_go_to_stderr_one_line_each(analysis):
 
 def test_the_summary_shows_the_contrast_table_and_the_paths_written(tmp_path):
     root = write_study(tmp_path / "lab")
-    write_dataset_files(root, {p: int(p[1:]) for p in MPG})
+    write_dataset_files(root, {p: int(p[1:]) % 3 for p in MPG})
     status, stdout, stderr = analyzed(["analyze", str(root), "--out", str(tmp_path / "out")])
     assert status == 0 and stderr == ""
     lines = stdout.splitlines()

@@ -307,13 +307,15 @@ def test_two_sessions_one_after_the_other_list_both_participants_in_their_groups
     protocol = load_protocol("default")
     assert table(root) == [["participant_id", "group"], ["sub-P01", str(protocol.order_for(1)[0])],
                            ["sub-P02", str(protocol.order_for(2)[0])]]
-    assert listed_at_open == [True] * 8  # listed before their first run was opened
+    runs = len(protocol.blocks) + 1
+    assert listed_at_open == [True] * 2 * runs  # listed before their first run was opened
 
 
 def test_a_session_records_its_runs_in_the_beh_datatype_folder(two_sessions):
     root, _, _ = two_sessions
+    runs = len(load_protocol("default").blocks) + 1
     assert sorted(str(p.relative_to(root).parent) for p in root.glob("sub-*/**/*_beh.json")) == \
-        ["sub-P01/ses-1/beh"] * 4 + ["sub-P02/ses-1/beh"] * 4
+        ["sub-P01/ses-1/beh"] * runs + ["sub-P02/ses-1/beh"] * runs
     assert sorted(p.name for p in root.glob("sub-*/ses-*/*") if p.is_file()) == []  # nothing beside beh/
 
 
@@ -323,9 +325,10 @@ def test_pybids_indexes_every_run_of_the_sessions(two_sessions):
     assert layout.get_subjects() == ["P01", "P02"]
     beh = layout.get(suffix="beh", extension=".tsv", datatype="beh")
     sidecars = sorted(root.glob("sub-*/ses-*/beh/*_beh.json"))
-    assert len(sidecars) == 8 and sorted(Path(f.path) for f in beh) == [p.with_suffix(".tsv") for p in sidecars]
+    runs = 2 * (len(load_protocol("default").blocks) + 1)
+    assert len(sidecars) == runs and sorted(Path(f.path) for f in beh) == [p.with_suffix(".tsv") for p in sidecars]
     assert {f.entities["task"] for f in beh} == {"ecodrive"} and {f.entities["session"] for f in beh} == {"1"}
-    assert len(layout.get(suffix="events", extension=".tsv", datatype="beh")) == 8
+    assert len(layout.get(suffix="events", extension=".tsv", datatype="beh")) == runs
 
 
 def test_the_root_data_dictionaries_apply_to_every_run_and_name_every_event_recorded(two_sessions):

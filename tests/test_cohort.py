@@ -63,7 +63,8 @@ def test_a_rerun_keeps_whole_participants_runs_the_missing_ones_and_refuses_anot
     assert cohort(root, participants=2) == 0
     assert "1 run now, 1 kept" in capsys.readouterr().out
     assert {p: p.stat().st_mtime_ns for p in (root / "sub-P01").rglob("*")} == first
-    assert len(find_runs(root)) == 8
+    runs = len(load_protocol(None).blocks) + 1
+    assert len(find_runs(root)) == 2 * runs
     assert cohort(root, "--error-scale", "paper-smpc=2", participants=2) == 2
     assert capsys.readouterr().err.strip().splitlines() == [
         "driverloop: error: --out " + str(root) + ": sub-P01 was recorded with error_scale.paper-smpc=(absent), "
@@ -71,7 +72,7 @@ def test_a_rerun_keeps_whole_participants_runs_the_missing_ones_and_refuses_anot
         "or choose another folder"]
     assert cohort(root, "--error-scale", "paper-smpc=2", "--overwrite", participants=2) == 0
     assert "2 run now, 0 kept" in capsys.readouterr().out
-    assert len(find_runs(root)) == 8 and pd.read_csv(root / "participants.tsv", sep="\t").shape[0] == 2
+    assert len(find_runs(root)) == 2 * runs and pd.read_csv(root / "participants.tsv", sep="\t").shape[0] == 2
 
 
 def test_a_root_with_another_protocols_runs_or_a_session_of_its_own_is_refused(tmp_path, capsys):
@@ -133,7 +134,7 @@ def test_sigterm_ends_the_cohort_and_its_workers_with_one_line_and_no_staged_fil
         pytest.fail("a worker outlived the cohort")
     assert not (root / STAGING).exists()
     whole = [p.name for p in root.glob("sub-*")]
-    assert all(len(find_runs(root / name)) == 4 for name in whole)
+    assert all(len(find_runs(root / name)) == len(load_protocol(None).blocks) + 1 for name in whole)
 
 
 def test_a_dask_cluster_whose_workers_have_their_own_folders_records_what_local_processes_record(tmp_path):

@@ -29,5 +29,5 @@ def record(root, synthetic: str, fast: bool) -> dict:
 @pytest.mark.parametrize("synthetic", ["pedal", "keyboard"])
 def test_the_fast_path_records_what_rendering_and_a_warmed_up_planner_process_record(tmp_path, synthetic):
     full, fast = record(tmp_path / "full", synthetic, fast=False), record(tmp_path / "fast", synthetic, fast=True)
-    assert len(full) == 17  # four runs' four files, and the fitted profile
+    assert len(full) == 4 * (len(load_protocol(None).blocks) + 1) + 1  # every run's four files, and the fitted profile
     assert_same_recordings(full, fast)

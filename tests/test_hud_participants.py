@@ -308,7 +308,7 @@ def test_an_error_scale_out_of_range_or_for_the_perfect_follower_is_refused(kind
 @pytest.mark.parametrize("flags, names", [
     (("--synthetic", "perfect", "--error-scale", "passive=2"), "--synthetic keyboard or pedal"),
     (("--synthetic", "markov:paper-scenario-1", "--error-scale", "passive=2"), "--synthetic keyboard or pedal"),
-    (("--synthetic", "pedal", "--error-scale", "none=2"), "a condition of protocol default"),
+    (("--synthetic", "pedal", "--error-scale", "oracle=2"), "a condition of protocol default"),
     (("--synthetic", "pedal", "--error-scale", "passive"), "CONDITION=FACTOR"),
     (("--synthetic", "pedal", "--error-scale", "passive=0"), "(0, 10]"),
     (("--synthetic", "keyboard", "--error-scale", "passive=11"), "(0, 10]"),

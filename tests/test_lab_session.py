@@ -57,7 +57,7 @@ def test_a_headless_session_records_every_block_in_the_counterbalanced_order(ses
     protocol = load_protocol("default")
     group, order = protocol.order_for(4)
     assert [s["block"] for s in sidecars] == ["practice"] + [b.name for b in order]
-    assert [s["run"] for s in sidecars] == [1, 2, 3, 4] and all(s["group"] == group for s in sidecars)
+    assert [s["run"] for s in sidecars] == list(range(1, len(order) + 2)) and all(s["group"] == group for s in sidecars)
     for s in sidecars:
         assert set(SIDECAR_FIELDS) <= set(s) and s["status"] == "complete" and s["late_solves"] == 0
         assert s["input"]["driver"] == "markov:over-correcting" and s["participant"] == "P04"
@@ -122,7 +122,8 @@ def test_the_profile_is_fitted_from_this_sessions_advised_experimental_blocks_on
     out, _ = session
     folder = out / "sub-P04" / "ses-1" / "beh"
     profile = load_profile(folder / "sub-P04_ses-1_profile.json")
-    assert profile.sources == [str(folder / RunName("P04", 1, r).file(STEP_LOG)) for r in (2, 3, 4)]
+    advised = [s["run"] for s in runs(folder) if 1 < s["run"] <= 5 and s["condition"] != "none"]
+    assert len(advised) == 3 and profile.sources == [str(folder / RunName("P04", 1, r).file(STEP_LOG)) for r in advised]
     counts = sum(within_block_transitions(Path(source), 5) for source in profile.sources)
     np.testing.assert_array_equal(profile.counts, counts)
 
@@ -141,10 +142,13 @@ def test_a_second_session_run_never_overwrites_the_first(session):
     assert main(["session", "--participant", "P04", "--headless", "--synthetic", "human", "--duration", "2",
                  "--out", str(out)]) == 0
     assert {p.name: p.read_bytes() for p in folder.glob("*_run-1_*")} == before
-    assert len(runs(folder)) == 8
-    assert [s["position"] for s in runs(folder) if s["run"] > 4] == [0, 1, 2, 3]  # a new session's order
+    per_session = len(load_protocol("default").blocks) + 1
+    assert len(runs(folder)) == 2 * per_session
+    later = sorted((s for s in runs(folder) if s["run"] > per_session), key=lambda s: s["run"])
+    assert [s["position"] for s in later] == list(range(per_session))  # a new session's order
     second = load_profile(folder / "sub-P04_ses-1_profile-2.json")  # from this invocation's blocks only
-    assert second.sources == [str(folder / RunName("P04", 1, r).file(STEP_LOG)) for r in (6, 7, 8)]
+    assert second.sources == [str(folder / RunName("P04", 1, s["run"]).file(STEP_LOG)) for s in later
+                              if s["run"] > per_session + 1 and s["condition"] != "none"]
 
 
 class UnpluggedSource:

@@ -1,9 +1,10 @@
-"""A study in CI: six synthetic participants through the default protocol with a planted
-effect, one block lost and one run recovered after a crash, analyzed end to end by
+"""A study in CI: six synthetic participants through the default protocol's advised blocks with
+a planted effect, one block lost and one run recovered after a crash, analyzed end to end by
 ``driverloop analyze`` (docs/design.md §12.5).
 
-P01..P06 are pedal participants at the HUD, one per counterbalancing group of the default
-protocol (a Williams square of its three blocks: six orders), each running
+The protocol is the default one without its block without advice (:func:`advised_protocol`):
+three blocks, whose Williams square has six orders. P01..P06 are pedal participants at the
+HUD, one per counterbalancing group of that protocol, each running
 ``driverloop session`` headless with blocks of :data:`DURATION_S` and their errors
 :data:`PLANTED_SCALE` times larger in the ``paper-smpc`` blocks, two sessions at a time, into
 one recordings root. The planted condition is ``paper-smpc`` because, for these
@@ -49,6 +50,7 @@ RECOVERED = ("P02", "personalised")
 """The participant whose run of this condition crashed and was closed by ``driverloop recover``."""
 OTHER_CONTRAST = "personalised-passive"
 RUN_FILES = ("beh.tsv", "frames.tsv", "events.tsv", "beh.json")
+DEFAULT_PROTOCOL = Path(__file__).resolve().parents[1] / "data" / "protocols" / "default.toml"
 ENV = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy", "MPLBACKEND": "Agg"}
 
 
@@ -60,15 +62,27 @@ class Study:
     stderr: str
     missing_run: int
     recovered_run: int
+    protocol: Path
 
     def table(self, name: str) -> pd.DataFrame:
         return pd.read_csv(self.out / name, sep="\t", na_values="n/a", keep_default_na=False)
 
 
-def session(participant: str, root: Path) -> subprocess.CompletedProcess:
+def advised_protocol(folder: Path) -> Path:
+    """The default protocol without its block of condition ``none``, as a file in ``folder``."""
+    text = DEFAULT_PROTOCOL.read_text()
+    head, *blocks = text.split("\n[[blocks]]\n")
+    kept = [b for b in blocks if 'condition = "none"' not in b]
+    assert len(kept) == len(blocks) - 1
+    path = folder / "advised.toml"
+    path.write_text("\n[[blocks]]\n".join([head.replace('name = "default"', 'name = "advised"'), *kept]))
+    return path
+
+
+def session(participant: str, root: Path, protocol: Path) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "study.cli", "session", "--participant", participant, "--headless",
                            "--synthetic", "pedal", "--duration", str(DURATION_S), "--error-scale",
-                           f"{PLANTED}={PLANTED_SCALE:g}", "--out", str(root)],
+                           f"{PLANTED}={PLANTED_SCALE:g}", "--protocol", str(protocol), "--out", str(root)],
                           capture_output=True, text=True, env=ENV)
 
 
@@ -106,8 +120,9 @@ def crash(prefix: Path) -> None:
 @pytest.fixture(scope="module")
 def study(tmp_path_factory) -> Study:
     root, out = tmp_path_factory.mktemp("lab"), tmp_path_factory.mktemp("analysis") / "out"
+    protocol = advised_protocol(tmp_path_factory.mktemp("protocol"))
     with ThreadPoolExecutor(max_workers=2) as pool:
-        done = dict(zip(PARTICIPANTS, pool.map(lambda p: session(p, root), PARTICIPANTS)))
+        done = dict(zip(PARTICIPANTS, pool.map(lambda p: session(p, root, protocol), PARTICIPANTS)))
     for participant, result in done.items():
         assert result.returncode == 0, f"{participant}: {result.stderr}"
     missing_run, prefix = run_of(root, *MISSING)
@@ -119,11 +134,11 @@ def study(tmp_path_factory) -> Study:
     analyzed = subprocess.run([sys.executable, "-m", "study.cli", "analyze", str(root), "--out", str(out), "--json"],
                               capture_output=True, text=True, env=ENV)
     assert analyzed.returncode == 0, analyzed.stderr
-    return Study(root, out, json.loads(analyzed.stdout), analyzed.stderr, missing_run, recovered_run)
+    return Study(root, out, json.loads(analyzed.stdout), analyzed.stderr, missing_run, recovered_run, protocol)
 
 
 def test_each_participant_drives_the_protocol_in_their_own_counterbalanced_order_with_the_plant(study):
-    protocol = load_protocol("default")
+    protocol = load_protocol(str(study.protocol))
     groups = set()
     for participant in PARTICIPANTS:
         group, order = protocol.order_for(participant_number(participant))
@@ -144,7 +159,7 @@ def test_the_root_is_a_bids_dataset_listing_every_participant_and_their_group(st
     description = json.loads((study.root / "dataset_description.json").read_text())
     assert description["DatasetType"] == "raw" and "BIDSVersion" in description
     listed = pd.read_csv(study.root / "participants.tsv", sep="\t", dtype=str)
-    protocol = load_protocol("default")
+    protocol = load_protocol(str(study.protocol))
     assert sorted(listed["participant_id"]) == [f"sub-{p}" for p in PARTICIPANTS]
     for row in listed.itertuples():
         assert int(row.group) == protocol.order_for(participant_number(row.participant_id[4:]))[0]
@@ -182,19 +197,22 @@ def test_the_recovered_run_is_reported_aborted_and_recovered_and_left_out_of_the
     assert study.document["counts"]["recovered"] == 1 and study.document["counts"]["aborted"] == 1
 
 
-def test_contrasts_tsv_has_the_contract_columns_first_and_three_methods_per_contrast(study):
+def test_contrasts_tsv_has_the_contract_columns_first_and_three_methods_per_contrast_and_fuel_model(study):
     contrasts = study.table("contrasts.tsv")
     assert tuple(contrasts.columns[:len(CONTRAST_COLUMNS)]) == CONTRAST_COLUMNS
     for contrast in (OTHER_CONTRAST, PLANTED_CONTRAST):
-        rows = contrasts[contrasts["contrast"] == contrast]
-        assert sorted(rows["method"]) == sorted(CONTRAST_METHODS)
-    counted = contrasts.set_index(["contrast", "method"])["n_participants"]
+        for model in ("eq2", "hbefa4", "phemlight5"):
+            rows = contrasts[(contrasts["contrast"] == contrast) & (contrasts["fuel_model"] == model)]
+            assert sorted(rows["method"]) == sorted(CONTRAST_METHODS)
+    counted = contrasts[contrasts["fuel_model"] == "eq2"].set_index(["contrast", "method"])["n_participants"]
     assert counted[(PLANTED_CONTRAST, "paired-t")] == 6 and counted[(OTHER_CONTRAST, "paired-t")] == 4
-    assert [row["contrast"] for row in study.document["contrasts"]] == list(contrasts["contrast"])
+    eq2 = contrasts[contrasts["fuel_model"] == "eq2"]
+    assert [row["contrast"] for row in study.document["contrasts"]] == list(eq2["contrast"])
 
 
 def test_the_planted_effect_comes_out_negative_in_every_method_without_a_bootstrap_interval_for_six(study):
-    contrasts = study.table("contrasts.tsv").set_index(["contrast", "method"])
+    contrasts = study.table("contrasts.tsv")
+    contrasts = contrasts[contrasts["fuel_model"] == "eq2"].set_index(["contrast", "method"])
     runs = study.table("runs.tsv")
     experimental = runs[~runs["practice"].astype(bool)].pivot(index="participant", columns="condition", values="mpg")
     paired = stats.ttest_rel(experimental[PLANTED], experimental["passive"])  # every participant has both

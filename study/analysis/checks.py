@@ -155,7 +155,7 @@ def group_checks(analysis) -> list[Check]:
     if flagged:
         held = ", ".join(f"group {g} holds {plural(n, 'participant')}" for g, n in counts.items())
         found = [Check("groups", True, f"The counterbalancing groups are unbalanced: {held}"
-                       + (f"; {empty} of the protocol's {expected} groups hold nobody" if empty else "")
+                       + (f"; {empty} of the protocol's {expected} groups {'holds' if empty == 1 else 'hold'} nobody" if empty else "")
                        + (f"; the protocol has {expected} groups, {len(counts)} are recorded" if extra else "")
                        + ": block order is not spread evenly over the conditions, so an order effect can bias "
                          "the contrasts.", numbers)]

@@ -50,7 +50,9 @@ def write_analysis(study, analysis, out: Path, meta: dict) -> tuple[list[Path], 
         What weakens the result (:func:`study.analysis.checks.all_checks`), as the report says.
     """
     # runs and contrasts already begin with the contract's columns (RUN_COLUMNS, CONTRAST_COLUMNS)
-    tables = {"runs.tsv": study.runs, "conditions.tsv": analysis.conditions, "contrasts.tsv": analysis.contrasts,
+    contrasts = pd.concat([analysis.contrasts, analysis.model_contrasts], ignore_index=True) \
+        if len(analysis.model_contrasts) else analysis.contrasts
+    tables = {"runs.tsv": study.runs, "conditions.tsv": analysis.conditions, "contrasts.tsv": contrasts,
               "pairs.tsv": analysis.pairs, "exclusions.tsv": analysis.exclusions}
     target = out.resolve()  # a linked --out: written beside where it leads, so that renames stay on its disk
     staging = _new_staging(target)
@@ -218,6 +220,7 @@ def json_document(analysis, out: Path, written: list[Path], figures: list[Path],
     return {"out": str(out), "files": [str(p) for p in written], "figures": [str(p) for p in figures],
             "counts": counts(analysis), "conditions": records(analysis.conditions),
             "contrasts": records(analysis.contrasts),
+            "fuel_model_contrasts": records(analysis.model_contrasts),
             "exclusions": records(analysis.exclusions), "warnings": list(analysis.study.warnings),
             "flags": json_value(flags(found)), "weaknesses": weaknesses(analysis, found)}
 

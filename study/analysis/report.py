@@ -18,6 +18,7 @@ from study.analysis import figures as analysis_figures
 from study.analysis.checks import (Check, all_checks, count, estimate_of, interval, number, plain, plural, signed, text,
                                    three, weaknesses)
 from study.analysis.figures import q_hat_participants
+from study.analysis.fuel_model_report import model_lines
 from study.analysis.power import ALPHA, AT_EFFECT_COLUMN, POWER
 from study.analysis.results import MIN_RUN_STEPS, StudyAnalysis, ordered_conditions
 from study.statistics import Estimate, ranked, verdict
@@ -328,6 +329,7 @@ def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict, found
     lines += conclusions(analysis)
     found = all_checks(analysis) if found is None else found
     lines += ["", "## Power", ""] + power_lines(analysis, meta.get("power_effect_mpg"))
+    lines += ["", "## Under each fuel model", ""] + model_lines(analysis)
     lines += ["", "## What weakens the result", ""]
     lines += [f"- {said}" for said in weaknesses(analysis, found)] or ["- No check found a weakness."]
     lines += ["", "Checked without a finding:", ""] + ([f"- {c.sentence}" for c in found if not c.flagged]

@@ -34,12 +34,13 @@ once), ``n_runs`` beside ``n_participants``.
 """
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 from scipy import stats
 
+from sim.fuel_models import FUEL_MODELS
 from study.analysis.models import contrast_model, order_model
 from study.analysis.power import with_power
 from study.analysis.runs import RUN_COLUMNS, StudyRuns
@@ -48,6 +49,9 @@ from study.recording.protocol import CONDITIONS
 from study.statistics import LEVEL, bootstrap_paired_difference, paired_difference
 
 DEFAULT_CONTRASTS = (("personalised", "passive"), ("paper-smpc", "passive"))
+CONTROL_CONTRASTS = (("passive", "none"), ("personalised", "none"))
+"""Added to the default contrasts when the study has runs without advice (condition ``none``):
+whether the advice saves fuel at all against the participants' own driving."""
 CONTRAST_COLUMNS = ("contrast", "estimate_mpg", "ci_low", "ci_high", "method", "n_participants")
 """``contrasts.tsv``'s contract columns (more may follow: ``p_value``, ``n_excluded``, ``note``)."""
 CONTRAST_METHODS = ("paired-t", "bootstrap-bca", "mixed-model")
@@ -61,10 +65,14 @@ MIN_RUN_STEPS = 100
 0.5 s step) is flagged: its Q-hat and its mpg rest on too little driving."""
 
 CONTRAST_TABLE_COLUMNS = CONTRAST_COLUMNS + ("p_value", "n_excluded", "note", "condition_a", "condition_b",
-                                             "formula")
+                                             "formula", "fuel_model", "distance_diff_m", "travel_time_diff_s")
+UNEQUAL_SHARE = 0.01
+"""Paired runs whose mean distance or time driven differ by more than this share are
+flagged in their contrast's ``note``: their mpg compare different driving (docs/design.md §12.2)."""
 DIFFERENCE_COLUMNS = ("contrast", "condition_a", "condition_b", "participant", "n_pairs", "difference_mpg")
 PAIR_COLUMNS = ("contrast", "participant", "scenario", "seed", "mpg_a", "mpg_b", "difference_mpg",
-                "session_a", "run_a", "session_b", "run_b")
+                "session_a", "run_a", "session_b", "run_b", "distance_a_m", "distance_b_m", "travel_time_a_s",
+                "travel_time_b_s")
 EXCLUSION_COLUMNS = ("contrast", "participant", "session", "run", "condition", "reason")
 CONDITION_COLUMNS = ("condition", "n_runs", "n_participants", "mean_mpg", "ci_low", "ci_high", "sd_mpg",
                      "mean_rms_error_mps2", "mean_saturated_share")
@@ -98,7 +106,10 @@ class StudyAnalysis:
         ``contrast``), one row per method of :data:`CONTRAST_METHODS`; NaN
         estimate/interval with the reason in ``note`` when undefined. Then the contrast's
         power, the same on its every row (:mod:`study.analysis.power`): ``mde_mpg_80``,
-        ``n_needed_80`` and, when asked for, ``n_needed_80_at_effect``.
+        ``n_needed_80`` and, when asked for, ``n_needed_80_at_effect``. ``fuel_model`` is
+        ``eq2`` (the paper's Eq. 2, ``mpg``); ``distance_diff_m`` and
+        ``travel_time_diff_s`` are the pairs' mean differences A - B in distance and time
+        driven, and ``note`` says when either differs by more than 1%.
     differences : pandas.DataFrame
         Per contrast and participant with pairs, the difference the t and bootstrap
         intervals use: ``contrast``, ``condition_a``, ``condition_b``, ``participant``,
@@ -133,6 +144,9 @@ class StudyAnalysis:
         ``participant``, ``session``, ``run``, ``condition``, ``steps``.
     model_notes : tuple of str
         What the mixed-model fits warned of (convergence, singular random effects).
+    model_contrasts : pandas.DataFrame
+        The same rows with mpg under each other fuel model the runs carry (``fuel_model``
+        ``hbefa4``, ``phemlight5``; docs/design.md §3.10), each with that model's power.
     """
 
     study: StudyRuns
@@ -148,6 +162,7 @@ class StudyAnalysis:
     group_test: dict
     few_steps: pd.DataFrame
     model_notes: tuple[str, ...]
+    model_contrasts: pd.DataFrame = field(default_factory=lambda: _frame([], CONTRAST_TABLE_COLUMNS))
 
 
 def ordered_conditions(names) -> list[str]:
@@ -195,7 +210,7 @@ def _prepared(runs: pd.DataFrame) -> pd.DataFrame:
     """The experimental runs, with ``analyzable``, ``reason`` (why not) and ``lights``."""
     runs = runs.copy()
     for column in ("mpg", "position", "steps", "seed", "session", "run", "rms_error_mps2", "saturated_share",
-                   "q_max_row_change", "group"):
+                   "q_max_row_change", "group", "distance_m", "travel_time_s"):
         runs[column] = _number(runs[column])
     runs["recovered"], runs["practice"] = _flag(runs["recovered"]), _flag(runs["practice"])
     runs = runs[~runs["practice"]].copy()
@@ -275,7 +290,9 @@ def _pair_prepared(experimental: pd.DataFrame, a: str, b: str, participants: pd.
             left += a_left + b_left
             pair_rows += [{"contrast": contrast, "participant": participant, "scenario": ra.scenario,
                            "seed": int(ra.seed), "mpg_a": ra.mpg, "mpg_b": rb.mpg, "difference_mpg": ra.mpg - rb.mpg,
-                           "session_a": ra.session, "run_a": ra.run, "session_b": rb.session, "run_b": rb.run}
+                           "session_a": ra.session, "run_a": ra.run, "session_b": rb.session, "run_b": rb.run,
+                           "distance_a_m": ra.distance_m, "distance_b_m": rb.distance_m,
+                           "travel_time_a_s": ra.travel_time_s, "travel_time_b_s": rb.travel_time_s}
                           for ra, rb in pairs]
         for run in sorted(left, key=lambda r: (r.session, r.run)):
             other = b if run.condition == a else a
@@ -335,11 +352,14 @@ def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str
     averaged = ("" if not several else "the difference of 1 participant is a mean of several pairs" if several == 1
                 else f"the differences of {several} participants are means of several pairs")
     rows = []
+    distance, time, unequal = like_with_like(pairs, a, b)
 
     def row(method, value, low, high, n, p, n_excluded, note, formula=""):
         rows.append({"contrast": contrast, "estimate_mpg": value, "ci_low": low, "ci_high": high, "method": method,
-                     "n_participants": n, "p_value": p, "n_excluded": n_excluded, "note": note,
-                     "condition_a": a, "condition_b": b, "formula": formula})
+                     "n_participants": n, "p_value": p, "n_excluded": n_excluded,
+                     "note": "; ".join(filter(None, [note, unequal])), "condition_a": a, "condition_b": b,
+                     "formula": formula, "fuel_model": "eq2", "distance_diff_m": distance,
+                     "travel_time_diff_s": time})
 
     n = len(means)
     for method, estimator in (("paired-t", paired_difference), ("bootstrap-bca", bootstrap_paired_difference)):
@@ -357,6 +377,20 @@ def _contrast_rows(runs: pd.DataFrame, pairs: pd.DataFrame, a: str, b: str
     fit, both, unused = contrast_model(runs, a, b)
     row("mixed-model", fit.estimate, fit.low, fit.high, both, fit.p_value, unused, fit.note, fit.formula)
     return rows, _differences(means, a, b), tuple(f"mixed model {contrast}: {w}" for w in fit.warnings)
+
+
+def like_with_like(pairs: pd.DataFrame, a: str, b: str) -> tuple[float, float, str]:
+    """The paired mean difference in distance (m) and in time driven (s), A - B, and a note
+    when either differs by more than :data:`UNEQUAL_SHARE` of B's (empty otherwise)."""
+    distance = _nanmean(pairs["distance_a_m"] - pairs["distance_b_m"]) if len(pairs) else np.nan
+    time = _nanmean(pairs["travel_time_a_s"] - pairs["travel_time_b_s"]) if len(pairs) else np.nan
+    notes = []
+    for what, diff, base, unit in (("drove", distance, _nanmean(pairs["distance_b_m"]) if len(pairs) else np.nan, "m"),
+                                   ("took", time, _nanmean(pairs["travel_time_b_s"]) if len(pairs) else np.nan, "s")):
+        if np.isfinite(diff) and np.isfinite(base) and base > 0 and abs(diff) > UNEQUAL_SHARE * base:
+            notes.append(f"{a} {what} {abs(diff):.0f} {unit} ({100 * abs(diff) / base:.1f}%) "
+                         f"{'more' if diff > 0 else 'less'} than {b}")
+    return distance, time, ("unequal driving: " + " and ".join(notes)) if notes else ""
 
 
 def _mean_interval(values) -> tuple[float, float, float]:
@@ -458,6 +492,24 @@ def _few_steps(runs: pd.DataFrame) -> pd.DataFrame:
     return few
 
 
+def _model_contrasts(source: pd.DataFrame, contrasts, model: str, power_effect_mpg: float | None) -> pd.DataFrame:
+    """The contrasts' rows with mpg under ``model`` (``mpg_<model>`` of the runs), their power from that
+    model's differences; empty when no run has that model's mpg."""
+    column = f"mpg_{model}"
+    if column not in source or not np.isfinite(_number(source[column])).any():
+        return _frame([], CONTRAST_TABLE_COLUMNS)
+    runs = _prepared(source.assign(mpg=source[column]))
+    rows, differences = [], []
+    for a, b in contrasts:
+        contrast_pairs, _ = _pair_prepared(runs, a, b, source["participant"])
+        contrast_rows, contrast_differences, _ = _contrast_rows(runs, contrast_pairs, a, b)
+        rows += contrast_rows
+        differences.append(contrast_differences)
+    frame = with_power(_frame(rows, CONTRAST_TABLE_COLUMNS), pd.concat(differences, ignore_index=True),
+                       power_effect_mpg)
+    return frame.assign(fuel_model=model)
+
+
 def _analyzable(source: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     """The analyzable runs of ``runs`` as they were read (``source``'s values, :data:`RUN_COLUMNS`)."""
     chosen = runs.index[runs["analyzable"]]
@@ -492,8 +544,9 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
         expected_groups = study.protocol_groups
     source = study.runs.reset_index(drop=True)
     runs = _prepared(source)
+    contrasts = list(dict.fromkeys(tuple(c) for c in contrasts))
     rows, differences, pairs, exclusions, notes = [], [], [], [], []
-    for a, b in dict.fromkeys(tuple(c) for c in contrasts):
+    for a, b in contrasts:
         contrast_pairs, contrast_exclusions = _pair_prepared(runs, a, b, source["participant"])
         contrast_rows, contrast_differences, contrast_notes = _contrast_rows(runs, contrast_pairs, a, b)
         rows += contrast_rows
@@ -501,6 +554,7 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
         differences.append(contrast_differences)
         pairs.append(contrast_pairs)
         exclusions.append(contrast_exclusions)
+    by_model = [_model_contrasts(source, contrasts, model, power_effect_mpg) for model in FUEL_MODELS[1:]]
     order, order_notes = _order(runs)
     groups, group_test = _groups(runs, expected_groups)
     differences = (pd.concat(differences, ignore_index=True) if differences
@@ -508,6 +562,8 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
     return StudyAnalysis(
         study=study, analyzable=_analyzable(source, runs), conditions=_conditions(runs),
         contrasts=with_power(_frame(rows, CONTRAST_TABLE_COLUMNS), differences, power_effect_mpg),
+        model_contrasts=pd.concat(by_model, ignore_index=True) if any(len(f) for f in by_model)
+        else _frame([], CONTRAST_TABLE_COLUMNS),
         differences=differences,
         pairs=pd.concat(pairs, ignore_index=True) if pairs else _pairs_frame([]),
         exclusions=pd.concat(exclusions, ignore_index=True) if exclusions else _exclusions_frame([]),

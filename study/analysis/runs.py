@@ -45,6 +45,7 @@ import pandas as pd
 from driverloop_data import resource
 from drivermodel.fitting import MAX_BINS
 from sim.fuel import miles_per_gallon
+from sim.fuel_models import FUEL_MODELS, NOT_AVAILABLE
 from study.analysis.run_values import Fields, check_step_log, is_number, read_steps, shown_value
 from study.configfile import build, read_toml
 from study.errors import InputError
@@ -58,8 +59,8 @@ RUN_COLUMNS = (
     "participant", "session", "run", "block", "condition", "group", "position", "practice", "scenario", "seed",
     "status", "recovered", "duration_s", "steps", "distance_m", "mpg", "fuel_ml", "rms_error_mps2",
     "saturated_share", "red_violations", "collisions", "late_solves", "dropped_frames", "frame_ms_p99",
-    "q_max_row_change", "advice", "input", "cap_bindings",
-)
+    "q_max_row_change", "advice", "input", "cap_bindings", "travel_time_s",
+) + tuple(f"mpg_{model}" for model in FUEL_MODELS)
 """The columns of ``runs.tsv``, one row per run (docs/design.md §12.1):
 
 * ``participant`` the BIDS label without ``sub-``; ``session``, ``run`` integers;
@@ -77,7 +78,10 @@ RUN_COLUMNS = (
   changed within the block (the practice block's refit) or either Q is absent;
 * ``advice`` (followable or legacy) and ``input`` (the input source's description);
 * ``cap_bindings``: the steps whose advice the safety cap on the car ahead lowered (NaN
-  for runs recorded before it was counted).
+  for runs recorded before it was counted);
+* ``travel_time_s``: the time driven; ``mpg_eq2``, ``mpg_hbefa4``, ``mpg_phemlight5``:
+  the run's mpg under each fuel model (docs/design.md §3.10; ``mpg_eq2`` is ``mpg``),
+  NaN where the sidecar has none ("not available": SUMO was not installed).
 
 Values that a run does not have are NaN (``n/a`` in the TSV).
 """
@@ -283,16 +287,29 @@ def _read_running(path: Path, table: Path) -> tuple[str, dict, pd.DataFrame]:
 
 
 def _results(get: Fields, steps: pd.DataFrame) -> dict:
-    """distance_m, fuel_ml, mpg and their source: the sidecar's, else the step log's."""
+    """distance_m, fuel_ml, mpg and their source: the sidecar's, else the step log's; the
+    time driven and the mpg under each fuel model, from the sidecar only."""
+    models = {f"mpg_{m}": _model_mpg(get, m) for m in FUEL_MODELS}
+    timed = get("travel_time_s", "number") if "travel_time_s" in get.sidecar else None
+    extra = {"travel_time_s": math.nan if timed is None else timed, **models}
     if "distance_m" in get.sidecar and "fuel_ml" in get.sidecar:
         distance, fuel, mpg = get("distance_m", "number"), get("fuel_ml", "number"), get("mpg", "number")
-        return {"distance_m": distance, "fuel_ml": fuel, "mpg": mpg, "results_source": "sidecar"}
+        return {"distance_m": distance, "fuel_ml": fuel, "mpg": mpg, "results_source": "sidecar",
+                **extra, "mpg_eq2": mpg}
     position, fuel = steps["position_m"].to_numpy(float), steps["fuel_ml"].to_numpy(float)
     if len(steps) < 2 or not (np.isfinite(position[[0, -1]]).all() and np.isfinite(fuel[:-1]).all()):
-        return {"distance_m": math.nan, "fuel_ml": math.nan, "mpg": math.nan, "results_source": None}
+        return {"distance_m": math.nan, "fuel_ml": math.nan, "mpg": math.nan, "results_source": None, **extra}
     distance, used = float(position[-1] - position[0]), float(fuel[:-1].sum())
-    return {"distance_m": distance, "fuel_ml": used, "mpg": miles_per_gallon(distance, used),
-            "results_source": "beh.tsv"}
+    mpg = miles_per_gallon(distance, used)
+    return {"distance_m": distance, "fuel_ml": used, "mpg": mpg, "results_source": "beh.tsv", **extra, "mpg_eq2": mpg}
+
+
+def _model_mpg(get: Fields, model: str) -> float:
+    """A run's ``mpg_<model>``: a number, or NaN when absent, null or "not available"."""
+    if get.sidecar.get(f"mpg_{model}") == NOT_AVAILABLE:
+        return math.nan
+    value = get(f"mpg_{model}", "number")
+    return math.nan if value is None else value
 
 
 def _rms(values: pd.Series) -> float:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from sim import software_version
 from study.analysis.export import RESULTS, json_document, summary_lines, write_analysis
-from study.analysis.results import DEFAULT_CONTRASTS, analyze_study, parse_contrast
+from study.analysis.results import CONTROL_CONTRASTS, DEFAULT_CONTRASTS, analyze_study, parse_contrast
 from study.analysis.runs import read_study
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
@@ -73,7 +73,7 @@ def run(args) -> int:
     output_folder(args.out, "--out", results=RESULTS, overwrite=args.overwrite, create=False)
     study = read_study(root)
     known = sorted(set(study.runs["condition"].dropna()))
-    contrasts = list(DEFAULT_CONTRASTS)
+    contrasts = list(DEFAULT_CONTRASTS) + (list(CONTROL_CONTRASTS) if "none" in known else [])
     for text in args.contrast:
         pair = tuple(parse_contrast(text, known))
         if pair not in contrasts:

@@ -6,6 +6,7 @@ import sys
 from dataclasses import replace
 
 from drivermodel.profile import SHIPPED_PROFILES
+from sim.fuel_models import FUEL_MODELS
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
 from study.cli.session import add_reading_argument, check_driver_choices
@@ -100,11 +101,26 @@ def run(args) -> int:
             cells = [driven.get(n, ("-", math.nan)) for n in names]
             print(f"{r.participant:<12}{r.group:>6}  "
                   + "".join(f"{mpg:>14.2f}" if math.isfinite(mpg) else f"{status:>14}" for status, mpg in cells))
+        print(model_means(result.run, names))
     if result.others_kept:
         print(f"note: {len(result.others_kept)} participant(s) in the root were recorded with another configuration "
               f"and kept ({', '.join(result.others_kept[:5])}{', ...' if len(result.others_kept) > 5 else ''})")
     print(f"analyze with: driverloop analyze {shlex.quote(str(out))} --out RESULTS")
     return 0
+
+
+def model_means(recorded, names: list[str]) -> str:
+    """Per block, the mean over the participants run now of the time and distance driven and of the mpg
+    under each fuel model (complete blocks only; "n/a" where SUMO scored none)."""
+    lines = [f"{'mean of complete blocks':<24}" + "".join(f"{n[:13]:>14}" for n in names)]
+    for field in ("travel_time_s", "distance_m", *(f"mpg_{m}" for m in FUEL_MODELS)):
+        cells = []
+        for name in names:
+            values = [f[field] for r in recorded for (block, status, _), f in zip(r.summary, r.figures)
+                      if block == name and status == "complete" and isinstance(f.get(field), (int, float))]
+            cells.append(f"{sum(values) / len(values):>14.2f}" if values else f"{'n/a':>14}")
+        lines.append(f"{field:<24}" + "".join(cells))
+    return "\n".join(lines)
 
 
 def shipped_only(protocol, synthetic: str) -> None:

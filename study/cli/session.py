@@ -6,6 +6,7 @@ import re
 from dataclasses import replace
 
 from drivermodel.profile import ProfileError, load_profile
+from sim.fuel_models import NOT_AVAILABLE
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError, shown
@@ -79,6 +80,13 @@ def add_parser(subparsers) -> None:
     p.add_argument("--out", type=path_argument, required=True, help="root folder of the recordings")
 
 
+def shown_mpg(value) -> str:
+    """A block's mpg under a fuel model as the session's table prints it."""
+    if isinstance(value, (int, float)) and math.isfinite(value):
+        return f"{value:.2f}"
+    return "n/a" if value == NOT_AVAILABLE else "-"
+
+
 def run(args) -> int:
     participant_number(args.participant)  # a BIDS label with a number, or exit 2
     session_label(args.session)
@@ -121,13 +129,17 @@ def run(args) -> int:
         keyboard_mode=args.keyboard_mode, error_scale=scales, keyboard_reading=args.keyboard_reading))
     print(f"participant {args.participant}, session {args.session}, counterbalancing group {result.group}: "
           f"{result.folder}")
-    print(f"{'run':>4} {'block':<14} {'condition':<13} {'status':<9} {'mpg':>7} {'distance_m':>11} "
-          f"{'rms_err':>8} {'late':>5} {'dropped':>8} {'p99_ms':>7} {'capped':>7}")
+    print(f"{'run':>4} {'block':<14} {'condition':<13} {'status':<9} {'mpg':>7} {'hbefa4':>7} {'phemlt5':>7} "
+          f"{'distance_m':>11} {'time_s':>7} {'rms_err':>8} {'late':>5} {'dropped':>8} {'p99_ms':>7} {'capped':>7}")
     for b in result.blocks:
         mpg = f"{b.mpg:.2f}" if math.isfinite(b.mpg) else "-"
+        others = [shown_mpg(b.fuel_models.get(f"mpg_{m}")) for m in ("hbefa4", "phemlight5")]
         rms = f"{b.rms_error_mps2:.3f}" if math.isfinite(b.rms_error_mps2) else "-"
-        print(f"{b.run:>4} {b.name:<14} {b.condition:<13} {b.status:<9} {mpg:>7} {b.distance_m:>11.0f} {rms:>8} "
-              f"{b.late_solves:>5} {b.dropped_frames:>8} {b.frame_ms_p99:>7.1f} {b.cap_bindings:>7}")
+        print(f"{b.run:>4} {b.name:<14} {b.condition:<13} {b.status:<9} {mpg:>7} {others[0]:>7} {others[1]:>7} "
+              f"{b.distance_m:>11.0f} {b.travel_time_s:>7.1f} {rms:>8} {b.late_solves:>5} {b.dropped_frames:>8} "
+              f"{b.frame_ms_p99:>7.1f} {b.cap_bindings:>7}")
+    print("mpg is Eq. 2's; hbefa4 and phemlt5 are SUMO's HBEFA4 and PHEMlight5 over the same frames "
+          "(n/a: SUMO not installed).")
     if result.profile_path is not None:
         print(f"fitted profile: {result.profile_path}")
     if result.ended_early is not None:

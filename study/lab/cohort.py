@@ -93,6 +93,9 @@ class ParticipantRecording:
         The private root the worker recorded into (the fitted profile names its sources there).
     summary : tuple of (str, str, float)
         Each block's name, status and mpg, in the order driven.
+    figures : tuple of dict
+        Each block's ``travel_time_s``, ``distance_m`` and ``mpg_<model>`` under every fuel
+        model (docs/design.md §3.10; "not available" without SUMO), in the same order.
     """
 
     participant: str
@@ -100,6 +103,7 @@ class ParticipantRecording:
     files: tuple[tuple[str, bytes], ...]
     worker_root: str
     summary: tuple[tuple[str, str, float], ...]
+    figures: tuple[dict, ...] = ()
 
 
 def participant_ids(count: int, first: int = 1) -> list[str]:
@@ -122,7 +126,9 @@ def drive_participant(task: ParticipantTask) -> ParticipantRecording:
         folder = root / f"sub-{task.participant}"
         files = tuple((str(p.relative_to(root)), p.read_bytes()) for p in sorted(folder.rglob("*")) if p.is_file())
     summary = tuple((b.name, b.status, float(b.mpg)) for b in result.blocks)
-    return ParticipantRecording(task.participant, result.group, files, str(root), summary)
+    figures = tuple({"travel_time_s": b.travel_time_s, "distance_m": b.distance_m,
+                     **{k: v for k, v in b.fuel_models.items() if k.startswith("mpg_")}} for b in result.blocks)
+    return ParticipantRecording(task.participant, result.group, files, str(root), summary, figures)
 
 
 @dataclass(frozen=True)

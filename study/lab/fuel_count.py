@@ -162,6 +162,8 @@ class CountSetting:
         (``sim.lights.Road.light_to_plan_for``; 0: never).
     marker_share : float
         As the block's HUD draws the followable marker (``AdviceShown``'s ``share``).
+    lead_driving : str
+        How the car ahead drives (``glosa`` or ``none``), as in the block.
     """
 
     spec: PlannerSpec
@@ -172,6 +174,7 @@ class CountSetting:
     duration_s: float
     look_past_s: float = 0.0
     marker_share: float = 1.0
+    lead_driving: str = "glosa"
 
     @cached_property
     def world(self):
@@ -231,7 +234,8 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
     start, fuel_ml, applied = s, 0.0, None
     road = Road(world.road, setting.spec.seed, s + 40.0 * setting.duration_s + 2e3)
     shown = AdviceShown(setting.advice, setting.preview_s, vp, dt, share=setting.marker_share)
-    lead = LeadCar(setting.lead_scenario, s, v, setting.lead_gap_m) if setting.lead_gap_m > 0 else None
+    lead = LeadCar(setting.lead_scenario, s, v, setting.lead_gap_m, setting.lead_driving) \
+        if setting.lead_gap_m > 0 else None
     for k in range(steps):
         t = k * dt
         light = road.light_to_plan_for(s, v, t, setting.look_past_s)

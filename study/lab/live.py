@@ -33,6 +33,7 @@ from drivermodel.excitation import Multisine
 from drivermodel.kalman import AccelerationFilter, applied_control as kalman_applied_control
 from sim.backend import SCALAR
 from sim.fuel import fuel_rate_mlps, miles_per_gallon
+from sim.fuel_models import score_frames
 from sim.lights import Road
 from sim.messages import Advice, Observation
 from sim.metrics import count_collisions
@@ -102,6 +103,8 @@ class LiveSettings:
         Before a personalised block, how much of it the participant, as their own tracking
         of the marker predicts them, drives under each model, for the gate's fuel count
         (docs/design.md §11.9; at most the block; 0: the held-out count alone decides).
+    lead_driving : str
+        How the simulated car ahead drives (``Protocol.lead_vehicle_driving``).
     planner_process : bool
         Solve in a planner process of its own, so that no solve stalls a frame (a person's
         session, or one paced in real time); otherwise in the session's process
@@ -128,6 +131,7 @@ class LiveSettings:
     look_past_s: float = 0.0
     marker_share: float = 1.0
     plan_trace_s: float = 0.0
+    lead_driving: str = "glosa"
 
     @classmethod
     def for_protocol(cls, protocol, **choices) -> "LiveSettings":
@@ -137,7 +141,7 @@ class LiveSettings:
                    advice=protocol.advice, preview_s=protocol.preview_s, excitation_mps=protocol.excitation_mps,
                    excitation_in_blocks=protocol.excitation_in_blocks, fuel_count_s=protocol.fuel_count_s,
                    look_past_s=protocol.look_past_s, marker_share=protocol.marker_share,
-                   plan_trace_s=protocol.plan_trace_s, **choices)
+                   plan_trace_s=protocol.plan_trace_s, lead_driving=protocol.lead_vehicle_driving, **choices)
 
     @property
     def plan_settings(self) -> tuple[str, ...]:
@@ -161,7 +165,10 @@ class BlockResult:
     """What a block produced, for the summary screen and the session's report.
 
     ``bins`` are the bins of its steps in the learner's bins; ``learning`` its sidecar
-    fields (:meth:`study.lab.learning.BlockLearning.sidecar`).
+    fields (:meth:`study.lab.learning.BlockLearning.sidecar`). ``travel_time_s`` is the
+    time driven; ``fuel_models`` holds ``fuel_ml_<model>`` and ``mpg_<model>`` of the
+    frames driven under every fuel model (docs/design.md §3.10), ``fuel_classes`` each
+    model's vehicle class.
     """
 
     name: str
@@ -181,6 +188,9 @@ class BlockResult:
     bins: np.ndarray
     cap_bindings: int = 0
     learning: dict = field(default_factory=dict)
+    travel_time_s: float = 0.0
+    fuel_models: dict = field(default_factory=dict)
+    fuel_classes: dict = field(default_factory=dict)
 
 
 class BlockDrive:
@@ -221,7 +231,7 @@ class BlockDrive:
         # the target the plan works towards, recorded with each step: the planner's settings' (§3.4)
         self.target_config: TargetSpeedConfig = load_scenario(block.scenario, settings.plan_settings).controller.target
         self.s, self.v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
-        self.lead = LeadCar(scenario, self.s, self.v, lead_gap_m) if lead_gap_m > 0 else None
+        self.lead = LeadCar(scenario, self.s, self.v, lead_gap_m, settings.lead_driving) if lead_gap_m > 0 else None
         self.advising = block.condition != "none"
         self.planner = None
         self.kalman = AccelerationFilter(self.frame_s, max(settings.speed_noise_mps, 1e-3), initial_speed_mps=self.v) \
@@ -255,7 +265,7 @@ class BlockDrive:
         learner = self.learning.learner
         setting = CountSetting(spec, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
                                min(self.settings.fuel_count_s, self.block.duration_s), self.settings.look_past_s,
-                               self.settings.marker_share)
+                               self.settings.marker_share, self.settings.lead_driving)
         count = count_fuel(setting, learner.personal_model(), learner.planned_response, learner.tracking_model)
         learner.record_fuel_count(count.passed)
         self.learning.fuel_count = count.to_json()
@@ -283,6 +293,7 @@ class BlockDrive:
         self.errors, self.gaps, self.display, self.delay_steps = [], [], None, 0
         self.late = self.dropped = self.violations = self.cap_bindings = 0
         self.paused, self.help_on, self.notifications, self.uf, self.pedals = None, False, [], 0.0, None
+        self.driven = ([], [])  # speed and applied control of every frame driven, for the fuel models
         frame_ms, next_shot, status = [], 0.0, "complete"
         rec.event(0.0, "block_start", f"{block.name} ({block.condition})")
         if self.advising:
@@ -327,6 +338,8 @@ class BlockDrive:
         rec.event(self.t, "block_end", status)
         distance, errors = self.s - self.start_s, self.errors
         frames = np.array(frame_ms[1:] or [0.0])
+        world = self.scenario.world
+        scores = score_frames(*self.driven, self.frame_s, self.vp, self.fp, world.scoring)
         return BlockResult(
             name=block.name, condition=block.condition, run=rec.sidecar["run"], status=status, distance_m=distance,
             fuel_ml=self.fuel_ml, mpg=miles_per_gallon(distance, self.fuel_ml),
@@ -334,7 +347,8 @@ class BlockDrive:
             late_solves=self.late, dropped_frames=self.dropped, frame_ms_p50=float(np.percentile(frames, 50)),
             frame_ms_p99=float(np.percentile(frames, 99)), red_violations=self.violations,
             collisions=count_collisions(np.array(self.gaps)) if self.gaps else 0, cap_bindings=self.cap_bindings,
-            bins=self.learning.bins_seen(), learning=self.learning.sidecar())
+            bins=self.learning.bins_seen(), learning=self.learning.sidecar(), travel_time_s=self.t,
+            fuel_models=scores.fields(distance), fuel_classes=scores.vehicle_class)
 
     def _handle_events(self, events) -> str | None:
         """Device changes, pause, help and quit."""
@@ -369,7 +383,8 @@ class BlockDrive:
                                "error_mps2": reading.error_mps2, "error_bin": reading.bin,
                                "residual_mps2": reading.residual_mps2, "saturated": reading.saturated})})
         block = self.block
-        return self.t >= block.duration_s - 1e-9 or (block.distance_m > 0 and self.s - self.start_s >= block.distance_m)
+        return self.t >= block.duration_s - 1e-9 or (block.distance_m > 0 and self.s - self.start_s >= block.distance_m) \
+            or (block.end_at_m > 0 and self.s >= block.end_at_m)
 
     def _begin_step(self) -> None:
         """Take this step's advice (fresh or shifted) and ask for the next step's."""
@@ -436,6 +451,8 @@ class BlockDrive:
             return
         self.uf = clip_control(applied_control(self.pedals, self.vp), self.vp)
         fuel = fuel_rate_mlps(self.v, self.uf, self.vp, self.fp, SCALAR) * self.frame_s
+        self.driven[0].append(self.v)
+        self.driven[1].append(self.uf)
         self.fuel_ml += fuel
         self.step_fuel += fuel
         before = self.s

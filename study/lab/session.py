@@ -175,7 +175,8 @@ def run_session(options: SessionOptions) -> SessionResult:
                 "block": block.name, "condition": block.condition, "position": index, "practice": index == 0,
                 "group": group, "participant_number": number,
                 "protocol": protocol.name, "protocol_source": options.protocol_source, "scenario": block.scenario,
-                "seed": block.seed, "duration_s": block.duration_s, "software_version": software_version(),
+                "seed": block.seed, "duration_s": block.duration_s,
+                **({"end_at_m": block.end_at_m} if block.end_at_m else {}), "software_version": software_version(),
                 "input": source.describe(), "keyboard_mode": _keyboard_mode(options), "realtime": options.live.realtime,
                 "frame_rate": options.live.frame_rate, "population_profile": population.driver_id,
                 "advice": options.live.advice,
@@ -339,7 +340,8 @@ def _profile_state(learner: PersonalDriverModel) -> dict:
 
 def _sidecar_result(result: BlockResult, learner: PersonalDriverModel) -> dict:
     finite = lambda x: None if not math.isfinite(x) else x
-    return {"distance_m": result.distance_m, "fuel_ml": result.fuel_ml, "mpg": finite(result.mpg),
+    return {"distance_m": result.distance_m, "travel_time_s": result.travel_time_s, "fuel_ml": result.fuel_ml,
+            "mpg": finite(result.mpg), **result.fuel_models, "fuel_classes": result.fuel_classes,
             "rms_error_mps2": finite(result.rms_error_mps2), "late_solves": result.late_solves,
             "dropped_frames": result.dropped_frames, "frame_ms_p50": result.frame_ms_p50,
             "frame_ms_p99": result.frame_ms_p99, "red_violations": result.red_violations,

@@ -30,6 +30,9 @@ for a participant who tracks it (the MPC's marker formulation), with the same ba
 and learning; ``legacy`` shows the speed after one control step (Eq. 1) and the cue of
 applied against advised control, on the population's bins."""
 
+LEAD_DRIVING = ("glosa", "none")
+"""How the simulated car ahead drives: on GLOSA's SPaT advice, or without SPaT, as the
+``none`` controller's driver (docs/design.md §7)."""
 MAX_BLOCKS = 100
 """The most experimental blocks a protocol may have: a block's position in its session is at most this."""
 MAX_BLOCK_S = 3600.0
@@ -66,7 +69,10 @@ class Block:
     duration_s : float
         The block ends after this long ...
     distance_m : float
-        ... or once this far is driven (0: duration only).
+        ... or once this far is driven (0: duration only) ...
+    end_at_m : float
+        ... or once the car reaches this position on the road (m from the start; 0: no
+        place), so that every condition covers the same road (docs/design.md §7).
     instructions : str
         Shown before the block.
     """
@@ -77,6 +83,7 @@ class Block:
     seed: int = 1
     duration_s: float = 300.0
     distance_m: float = 0.0
+    end_at_m: float = 0.0
     instructions: str = ""
 
     def __post_init__(self):
@@ -88,6 +95,8 @@ class Block:
                 self.duration_s)
         require(0 <= self.distance_m <= MAX_BLOCK_DISTANCE_M, "distance_m",
                 f"a number in [0, {MAX_BLOCK_DISTANCE_M:g}] (m)", self.distance_m)
+        require(0 <= self.end_at_m <= MAX_BLOCK_DISTANCE_M, "end_at_m",
+                f"a position in [0, {MAX_BLOCK_DISTANCE_M:g}] (m; 0: no place)", self.end_at_m)
 
 
 @dataclass(frozen=True)
@@ -109,6 +118,10 @@ class Protocol:
         Its pseudo-observations per row.
     lead_vehicle_gap_m : float
         A simulated car starts this far ahead (0: drive alone).
+    lead_vehicle_driving : str
+        How that car drives, one of :data:`LEAD_DRIVING`: ``glosa`` follows the lights'
+        SPaT (and so hands it to a participant who follows it), ``none`` drives as the
+        ``none`` controller's driver does, without SPaT.
     advice : str
         One of :data:`ADVICE_MODES` (``driverloop session --advice`` overrides it).
     preview_s : float
@@ -155,6 +168,7 @@ class Protocol:
     population_profile: str = "paper-scenario-1"
     prior_strength: float = 10.0
     lead_vehicle_gap_m: float = 40.0
+    lead_vehicle_driving: str = "glosa"
     advice: str = "followable"
     preview_s: float = 2.0
     excitation_mps: float = 0.0
@@ -172,6 +186,8 @@ class Protocol:
         require(self.counterbalance in ("latin", "fixed"), "counterbalance", "latin or fixed", self.counterbalance)
         require(self.prior_strength >= 0, "prior_strength", "a number >= 0", self.prior_strength)
         require(self.lead_vehicle_gap_m >= 0, "lead_vehicle_gap_m", "a number >= 0", self.lead_vehicle_gap_m)
+        require(self.lead_vehicle_driving in LEAD_DRIVING, "lead_vehicle_driving",
+                "one of " + ", ".join(LEAD_DRIVING), self.lead_vehicle_driving)
         require(self.advice in ADVICE_MODES, "advice", " or ".join(ADVICE_MODES), self.advice)
         require(0 <= self.excitation_mps <= MAX_PEAK_MPS, "excitation_mps", f"a speed in [0, {MAX_PEAK_MPS}] m/s",
                 self.excitation_mps)

@@ -70,7 +70,7 @@ class KeyboardParticipant:
         self.keyboard = KeyboardInput(mode=mode, keys=lambda: self.keys)
         self.eyes = DelayedDisplay(params.delay_s)
         self.light = LightRule(params.comfort_decel_mps2, params.stop_margin_m, -vehicle.u_min_mps2, params.delay_s,
-                               self._reaction_s(0.0))
+                               self._reaction_s(0.0), params.anticipation_decel_mps2)
         self.cruise_kmh = params.cruise_fraction * vehicle.v_max_mps * KMH_PER_MPS
         self.braking = False  # braking to stop for a light
         self._changed_s = -math.inf

@@ -28,6 +28,7 @@ COMMON_RANGES = {
     "comfort_accel_mps2": (0.8, 1.5),
     "comfort_decel_mps2": (1.5, 2.5),
     "stop_margin_m": (1.0, 4.0),
+    "anticipation_decel_mps2": (0.5, 2.0),
 }
 """Parameters every HUD participant has (ours, not from the literature):
 
@@ -40,6 +41,11 @@ COMMON_RANGES = {
   stay below the car's brake (``u_min_mps2 = -3``) so that a late, lagged driver still
   has braking to spare.
 - ``stop_margin_m``: how far before the stop line they aim to stand.
+- ``anticipation_decel_mps2``: without advice, the deceleration over which they plan the
+  approach to a light they will stop for (``LightRule.anticipated_kmh``): from a driver
+  who lifts off far out and coasts in gear, about 0.5-1 m/s^2, to one who keeps their
+  speed and brakes at about their comfortable deceleration (ours; drawn last, so the
+  other parameters are drawn as before it was added).
 """
 
 KEYBOARD_RANGES = {
@@ -155,10 +161,11 @@ class ParticipantParams(_DelayFirst):
     comfort_accel_mps2: float = 1.2
     comfort_decel_mps2: float = 2.0
     stop_margin_m: float = 2.5
+    anticipation_decel_mps2: float = 1.0
 
     def __post_init__(self):
         require_non_negative(self, "delay_s", "stop_margin_m")
-        require_positive(self, "comfort_accel_mps2", "comfort_decel_mps2")
+        require_positive(self, "comfort_accel_mps2", "comfort_decel_mps2", "anticipation_decel_mps2")
         require(0 < self.cruise_fraction <= 1, "cruise_fraction", "a fraction in (0, 1]", self.cruise_fraction)
 
     @classmethod

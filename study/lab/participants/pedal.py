@@ -57,7 +57,7 @@ class PedalParticipant:
         self.sigma_mps2 = self.error_scale * params.noise_mps2  # the foot's noise
         self.eyes = DelayedDisplay(params.delay_s)
         self.light = LightRule(params.comfort_decel_mps2, params.stop_margin_m, -vehicle.u_min_mps2, params.delay_s,
-                               params.delay_s + params.lag_s)
+                               params.delay_s + params.lag_s, params.anticipation_decel_mps2)
         self.cruise_kmh = params.cruise_fraction * vehicle.v_max_mps * KMH_PER_MPS
         self.wanted_mps2 = 0.0  # the applied control they aim for
         self.pedal_mps2 = 0.0  # where the lagged foot is

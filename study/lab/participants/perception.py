@@ -74,12 +74,19 @@ class LightRule:
         How long their braking takes to bite after what they read (the delay and the
         pedal's response), which they allow for as the stopping sight distance does
         (AASHTO: a reaction distance plus a braking distance).
+    anticipation_decel_mps2 : float or None
+        Without advice, the deceleration over which they plan their approach to a light
+        they stop for: they drive no faster than the speed from which slowing at it stops
+        them where they aim to stand (:meth:`anticipated_kmh`), so that a gentle
+        anticipator lifts off far out and a late braker keeps their speed. ``None``: no
+        plan (they drive on until braking bites).
     """
 
     def __init__(self, comfort_decel_mps2: float, stop_margin_m: float, max_decel_mps2: float, delay_s: float,
-                 reaction_s: float):
+                 reaction_s: float, anticipation_decel_mps2: float | None = None):
         self.comfort_decel_mps2, self.stop_margin_m, self.max_decel_mps2 = \
             comfort_decel_mps2, stop_margin_m, max_decel_mps2
+        self.anticipation_decel_mps2 = anticipation_decel_mps2
         self.delay_s, self.reaction_s = delay_s, reaction_s
         self.stopping_for: str | None = None  # "red", "green" (a green ending before they arrive), or None
         self.approach_kmh = 0.0  # the speed they hold towards the line until they brake
@@ -94,7 +101,9 @@ class LightRule:
         stop for a red at the speed read. Once they drive on, their arrival at the
         heading speed stays at least :data:`RELEASE_MARGIN_S` after the switch while the
         aim holds, so the decision does not flip back. From the moment they decide to stop they hold the speed they
-        had then (``approach_kmh``, at most ``aim_kmh``) until they brake.
+        had then (``approach_kmh``, at most ``aim_kmh``) until they brake; in a block without advice they
+        drive on at ``aim_kmh``, their own speed, until they brake (a free driver's approach to a
+        standing obstacle; docs/design.md §11.1).
         """
         d, c, phase = display.light_distance_m, display.light_countdown_s, display.light_phase
         if phase not in ("red", "green") or d is None or c is None:
@@ -125,7 +134,9 @@ class LightRule:
             elif arrival_s <= c:
                 self.stopping_for = None  # they will make it after all
         if self.stopping_for is not None and not was_stopping:
-            self.approach_kmh = min(float(display.speed_kmh), aim_kmh)
+            # advised, they hold the speed they had (the marker slows for the light); on their own, they
+            # drive on at the speed they aim for until braking bites, as a free driver does (IDM)
+            self.approach_kmh = aim_kmh if display.advised_kmh is None else min(float(display.speed_kmh), aim_kmh)
         return self.stopping_for is not None
 
     def _can_stop(self, display: Display) -> bool:
@@ -147,6 +158,14 @@ class LightRule:
         """While braking: the constant deceleration that stops the car where they aim to stand."""
         v = display.speed_kmh / KMH_PER_MPS
         return v * v / (2.0 * max(display.light_distance_m - self.stop_margin_m, 0.1))
+
+    def anticipated_kmh(self, display: Display) -> float:
+        """Without advice, the fastest speed they approach a light they stop for at: the v with
+        ``v^2 / (2 a) = d - margin`` for their anticipation deceleration a (inf without one)."""
+        if self.anticipation_decel_mps2 is None:
+            return math.inf
+        room = max(display.light_distance_m - self.stop_margin_m, 0.0)
+        return math.sqrt(2.0 * self.anticipation_decel_mps2 * room) * KMH_PER_MPS
 
     def stop_speed_kmh(self, display: Display) -> float:
         """The fastest speed from which they still stop in time, reacting and then braking at
@@ -172,9 +191,12 @@ def target_band_kmh(display: Display, cruise_kmh: float, threshold_kmh: float) -
 def approach_band_kmh(display: Display, cruise_kmh: float, threshold_kmh: float, light: "LightRule",
                       stopping: bool) -> tuple[float, float, float]:
     """:func:`target_band_kmh`, or while stopping for a light, the speed they approach it at
-    (``light.approach_kmh``) +/- ``threshold_kmh``, below the band's top."""
+    (``light.approach_kmh``; without advice at most :meth:`LightRule.anticipated_kmh`)
+    +/- ``threshold_kmh``, below the band's top."""
     aim, low, high = target_band_kmh(display, cruise_kmh, threshold_kmh)
     if not stopping:
         return aim, low, high
     hold = min(light.approach_kmh, high)
+    if display.advised_kmh is None:
+        hold = min(hold, light.anticipated_kmh(display))
     return hold, hold - threshold_kmh, hold + min(threshold_kmh, max(high - hold, 0.0))
