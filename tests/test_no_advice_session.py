@@ -176,3 +176,19 @@ def test_without_advice_an_anticipating_participant_approaches_a_red_no_faster_t
     assert approach_band_kmh(red, 60.0, 0.0, late, True)[0] == 60.0
     advised = Display(speed_kmh=60, advised_kmh=60, light_phase="red", light_countdown_s=30, light_distance_m=103)
     assert approach_band_kmh(advised, 60.0, 0.0, gentle, True)[0] == 60.0  # advised, the marker does the slowing
+
+
+def test_a_block_sumo_cannot_score_keeps_its_recording_with_eq2_alone(tmp_path, monkeypatch):
+    import sim.fuel_models as fuel_models
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("SUMO's emissionsDrivingCycle failed: a test")
+    monkeypatch.setattr(fuel_models, "fuel_rates_mgps", broken)
+    out = tmp_path / "lab"
+    assert main(["session", "--participant", "P01", "--headless", "--synthetic", "pedal", "--duration", "5",
+                 "--protocol", str(protocol_file(tmp_path)), "--out", str(out)]) == 0
+    for sidecar in sidecars(out).values():
+        assert sidecar["status"] == "complete" and sidecar["mpg_eq2"] == pytest.approx(sidecar["mpg"])
+        assert sidecar["mpg_hbefa4"] == "not available" == sidecar["mpg_phemlight5"]
+    events = pd.concat(pd.read_csv(p, sep="\t") for p in out.rglob("*_events.tsv"))
+    assert (events["trial_type"] == "fuel_models").sum() == 3

@@ -21,6 +21,7 @@ and never late), or pace themselves in real time with ``realtime``.
 """
 
 import math
+import subprocess
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +34,7 @@ from drivermodel.excitation import Multisine
 from drivermodel.kalman import AccelerationFilter, applied_control as kalman_applied_control
 from sim.backend import SCALAR
 from sim.fuel import fuel_rate_mlps, miles_per_gallon
-from sim.fuel_models import score_frames
+from sim.fuel_models import FuelScores, ScoringConfig, score_frames
 from sim.lights import Road
 from sim.messages import Advice, Observation
 from sim.metrics import count_collisions
@@ -335,11 +336,10 @@ class BlockDrive:
         if self.cap_bindings:
             rec.event(self.t, "cap_bindings", f"the safety cap lowered the plan's advice on {self.cap_bindings} "
                                               "step(s)")
+        scores = self._fuel_scores()
         rec.event(self.t, "block_end", status)
         distance, errors = self.s - self.start_s, self.errors
         frames = np.array(frame_ms[1:] or [0.0])
-        world = self.scenario.world
-        scores = score_frames(*self.driven, self.frame_s, self.vp, self.fp, world.scoring)
         return BlockResult(
             name=block.name, condition=block.condition, run=rec.sidecar["run"], status=status, distance_m=distance,
             fuel_ml=self.fuel_ml, mpg=miles_per_gallon(distance, self.fuel_ml),
@@ -349,6 +349,16 @@ class BlockDrive:
             collisions=count_collisions(np.array(self.gaps)) if self.gaps else 0, cap_bindings=self.cap_bindings,
             bins=self.learning.bins_seen(), learning=self.learning.sidecar(), travel_time_s=self.t,
             fuel_models=scores.fields(distance), fuel_classes=scores.vehicle_class)
+
+    def _fuel_scores(self) -> FuelScores:
+        """The frames driven under every fuel model; Eq. 2 alone, with an event, if SUMO fails (the block's
+        recording is kept whatever SUMO does)."""
+        scoring = self.scenario.world.scoring
+        try:
+            return score_frames(*self.driven, self.frame_s, self.vp, self.fp, scoring)
+        except (RuntimeError, OSError, subprocess.SubprocessError) as exc:
+            self.recorder.event(self.t, "fuel_models", f"SUMO's models could not score the block ({exc}): Eq. 2 only")
+            return score_frames(*self.driven, self.frame_s, self.vp, self.fp, ScoringConfig(models=("eq2",)))
 
     def _handle_events(self, events) -> str | None:
         """Device changes, pause, help and quit."""

@@ -86,7 +86,8 @@ EVENT_COLUMN_DESCRIPTIONS = {
         "personal_model": "the learner's gate switched model", "quit": "the block was ended early",
         "aborted": "the run was closed by driverloop recover after a crash",
         "cap_bindings": "the block ended with steps whose advice the safety cap lowered (detail: how many)",
-        "fuel_count": "before a personalised block, the gate's fuel count: won or lost, both models' predicted mpg"}},
+        "fuel_count": "before a personalised block, the gate's fuel count: won or lost, both models' predicted mpg",
+        "fuel_models": "SUMO's fuel models could not score the block, which is scored by Eq. 2 alone (detail: why)"}},
     "detail": {"Description": "what the event concerns, in words"},
 }
 """The events' column descriptions (``task-ecodrive_events.json`` at the root)."""
