@@ -27,7 +27,7 @@ LAB_PARTICIPANTS = ("P01", "P02", "P03")
 LAB_STEPS = 20
 LAB_BINS = [-0.3, 0.0, 0.3]
 LAB_Q = [[0.6, 0.3, 0.1], [0.2, 0.6, 0.2], [0.1, 0.3, 0.6]]
-LAB_MPG = {"passive": 40.0, "personalised": 43.0, "paper-smpc": 41.5}
+LAB_MPG = {"none": 38.0, "passive": 40.0, "personalised": 43.0, "paper-smpc": 41.5}
 
 
 def run_prefix(participant: str = "P02", run: int = 3, older_layout: bool = False) -> str:

@@ -49,6 +49,7 @@ from typing import Callable
 
 import bad_input_analysis
 import bad_input_cohort
+import bad_input_edges
 import bad_input_files
 import bad_input_flags
 import bad_input_holds
@@ -60,20 +61,21 @@ from bad_input_kit import FOLDER, ROOT, Case, grid
 
 def corpus() -> list[Case]:
     """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``,
-    issue 20's ``holds`` and issue 18's ``cohort``.
+    issue 20's ``holds``, issue 18's ``cohort`` and issue 31's edges.
 
     Returns
     -------
     list of Case
         The cases of ``sizes``, ``nonsense``, ``output``, ``json``, ``protocol``,
         ``participant``, ``names``, ``toml``, ``tables``, ``flags``, ``resume``,
-        ``flag-syntax``, ``analysis``, ``holds`` and ``cohort``, in that order.
+        ``flag-syntax``, ``analysis``, ``holds``, ``cohort``, ``short-block``, ``scheduler``,
+        ``cohort-record``, ``cohort-places``, ``protocol-bounds`` and ``step-flags``, in that order.
     """
     values, places, files, flags = bad_input_values, bad_input_places, bad_input_files, bad_input_flags
     return (values.sizes() + values.nonsense() + places.output() + files.json_profiles() + files.protocols()
             + places.participants() + places.names() + files.tomls() + files.tables() + flags.flags()
             + bad_input_reruns.reruns() + flags.flag_syntax() + bad_input_analysis.analysis()
-            + bad_input_holds.holds() + bad_input_cohort.cohort())
+            + bad_input_holds.holds() + bad_input_cohort.cohort() + bad_input_edges.edges())
 
 
 FIXTURES = {

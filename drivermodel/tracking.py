@@ -140,7 +140,7 @@ def identify_tracking(record: TrackingRecord, control_step_s: float, preview_s: 
     tracking = np.asarray(record.tracking, dtype=bool)
     split = int(record.samples * (1.0 - HELD_OUT))
     candidates = []
-    for d in range(int(round(max_delay_s / h)) + 1):
+    for d in range(min(int(round(max_delay_s / h)), gap.size - 1) + 1):
         seen = np.concatenate((np.full(d, gap[0]), gap[:gap.size - d]))  # e(k - d)
         usable = tracking & (np.abs(seen) <= LINEAR_WITHIN_MPS)
         usable[1:] &= usable[:-1].copy()  # the noise model needs the step before too

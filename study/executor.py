@@ -22,19 +22,13 @@ from typing import TypeVar
 from tqdm import tqdm
 
 from study.errors import InputError, interrupts_kept_from_children
+from study.scheduler import CONNECT_TIMEOUT_S, checked_scheduler, probe_scheduler
 
 Task = TypeVar("Task")
 Result = TypeVar("Result")
 
 MAX_WORKERS = 256
 """The most local worker processes a command accepts (``--workers``)."""
-CONNECT_TIMEOUT_S = 10.0
-"""How long to try to reach a ``--scheduler`` before giving up with exit 2. A running
-scheduler answers in well under a second, even over a WAN or TLS; Dask's own default of
-30 s only makes an address that is wrong or down slower to report."""
-SCHEDULER_FORM = "a Dask scheduler address HOST:PORT or tcp://HOST:PORT (also tls://, ws://, wss://)"
-
-
 def default_workers() -> int:
     """One worker per core."""
     return max(1, os.cpu_count() or 1)
@@ -45,28 +39,6 @@ def checked_workers(workers: int) -> int:
     if not 1 <= workers <= MAX_WORKERS:
         raise InputError(f"--workers: expected an integer from 1 to {MAX_WORKERS}, got {workers}")
     return workers
-
-
-def checked_scheduler(address: str | None) -> str | None:
-    """``address`` if it has the form of a Dask scheduler address (or is None), else an :class:`InputError`.
-
-    The form is checked with Dask's own address parser, before anything is created;
-    whether a scheduler answers there is found when connecting.
-    """
-    if address is None:
-        return None
-    try:
-        from distributed.comm.addressing import get_address_host_port
-    except ImportError:
-        raise InputError("--scheduler needs Dask distributed: pip install 'driverloop[dask]'") from None
-    try:
-        host, port = get_address_host_port(address)
-        if not host or not 1 <= port <= 65535:
-            raise ValueError(f"expected a host and a port from 1 to 65535 in {address!r}")
-    except ValueError as exc:
-        reason = " ".join(str(exc).split())
-        raise InputError(f"--scheduler: expected {SCHEDULER_FORM}, got {address[:80]!r} ({reason})") from None
-    return address
 
 
 def check_reachable(scheduler: str) -> None:
@@ -149,12 +121,15 @@ def _on_dask(work, tasks, scheduler: str, bar) -> Iterator:
 
 
 def _client(scheduler: str):
-    """A Dask client connected to ``scheduler`` (InputError if Dask is missing or it does not answer)."""
+    """A Dask client connected to ``scheduler`` (InputError if Dask is missing, or no Dask
+    scheduler answers there: :func:`study.scheduler.probe_scheduler` first)."""
     try:
         from distributed import Client
     except ImportError:
         raise InputError("--scheduler needs Dask distributed: pip install 'driverloop[dask]'") from None
+    probe_scheduler(checked_scheduler(scheduler))
     try:
-        return Client(checked_scheduler(scheduler), timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError) as exc:
-        raise InputError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:  # refused, timed out, or not Dask's messages
+        reason = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise InputError(f"--scheduler {scheduler}: cannot connect ({reason}); nothing was run") from None

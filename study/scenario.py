@@ -24,7 +24,7 @@ from drivermodel.profile import SHIPPED_PROFILES, ProfileError, load_profile
 from drivermodel.synthetic import DriverConfig
 from sim.validation import InvalidField, require
 from sim.world import WorldConfig
-from study.configfile import build, read_toml
+from study.configfile import build, check_toml_shape, read_toml
 from study.errors import InputError
 from study.names import NAME_FORM, NAME_PATTERN
 
@@ -175,7 +175,8 @@ def load_scenario(name_or_path: str, settings: tuple[str, ...] = ()) -> Scenario
             node["profile"] = profile_beside(node["profile"], path.parent)
     for setting in settings:
         apply_setting(data, setting)
-    source = str(path) + (f" (with --set {' '.join(settings)})" if settings else "")
+    shown = (setting if len(setting) <= 80 else setting[:77] + "..." for setting in settings)
+    source = str(path) + (f" (with --set {' '.join(shown)})" if settings else "")
     return checked(build(Scenario, data, source), source)
 
 
@@ -254,6 +255,7 @@ def apply_setting(data: dict, setting: str) -> None:
     key, sep, text = setting.partition("=")
     if not sep or not key.strip():
         raise InputError(f"--set {setting!r}: expected KEY=VALUE, e.g. controller.mpc.discount_per_step=0.2")
+    check_toml_shape(setting, f"--set {setting[:60]!r}")
     try:
         value = tomllib.loads(f"value = {text.strip()}")["value"]
     except tomllib.TOMLDecodeError:

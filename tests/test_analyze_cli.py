@@ -232,6 +232,19 @@ def non_numeric(root: Path) -> str:
     return f'{table_of(root, beh_text(rows))}: line 4, column fuel_ml: "lots" is not a number'
 
 
+def negative_cap_bound(root: Path) -> str:
+    """A cap that bound -1 times, in a run whose sidecar counts no cap bindings (the count comes from the log)."""
+    rows = step_rows(5)
+    rows[3]["cap_bound"] = -1
+    return f'{table_of(root, beh_text(rows))}: line 5, column cap_bound: "-1" is not a flag (expected 0, 1 or n/a)'
+
+
+def late_solve_of_two(root: Path) -> str:
+    rows = step_rows(5)
+    rows[1]["late_solve"] = 2
+    return f'{table_of(root, beh_text(rows))}: line 3, column late_solve: "2" is not a flag'
+
+
 def wrong_header(root: Path) -> str:
     text = beh_text(step_rows(3)).replace("\t", ",")
     return f"{table_of(root, text)}: not a step log (its header lacks position_m, fuel_ml, error_mps2"
@@ -288,7 +301,7 @@ def sidecar_a_pipe(root: Path) -> str:
 
 
 BAD_INPUTS = [no_runs, not_a_folder, table_without_sidecar, sidecar_without_table, ragged_row, too_many_fields,
-              non_numeric, wrong_header, not_utf8, table_is_a_folder, sidecar_not_json, mpg_a_string, q_not_square,
+              non_numeric, negative_cap_bound, late_solve_of_two, wrong_header, not_utf8, table_is_a_folder, sidecar_not_json, mpg_a_string, q_not_square,
               q_with_more_bins_than_a_profile, sidecar_a_device, sidecar_a_pipe]
 
 

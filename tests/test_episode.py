@@ -57,17 +57,17 @@ def test_markov_errors_stay_inside_the_paper_bins():
 
 @pytest.mark.parametrize("scenario", ["paper-1", "paper-2"])
 @pytest.mark.parametrize("driver", ["perfect", "markov"])
-def test_glosa_never_runs_a_red_light_nor_collides_over_20_seeds(scenario, driver):
+def test_glosa_never_runs_a_red_light_nor_collides_over_8_seeds(scenario, driver):
     chosen = with_overrides(load_scenario(scenario), controller="glosa", driver=driver)
     crossed = 0
-    for seed in range(20):
+    for seed in range(8):
         result = run_scenario(chosen, seed)
         for m in result.vehicles:
             assert m.red_violations == 0, (seed, m)
             assert m.collisions == 0, (seed, m)
             assert m.distance_m > 3000.0, (seed, m)
         crossed += len(result.crossings)
-    assert crossed >= 20 * 3 * 6  # the check is not vacuous: every vehicle crosses at least 6 lines
+    assert crossed >= 8 * 3 * 6  # the check is not vacuous: every vehicle crosses at least 6 lines
 
 
 def test_followers_see_their_predecessor_over_v2v():

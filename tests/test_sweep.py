@@ -174,7 +174,7 @@ def test_a_driver_file_whose_path_holds_a_quote_reaches_the_scenario_intact(tmp_
 
 def test_an_unreachable_scheduler_exits_2(grid_file, tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr("study.executor.CONNECT_TIMEOUT_S", 2.0)  # keep the test fast (the default is 10 s)
+    monkeypatch.setattr("study.scheduler.CONNECT_TIMEOUT_S", 2.0)  # keep the test fast (the default is 10 s)
     assert main(["sweep", str(grid_file), "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path)]) == 2
     assert "--scheduler" in capsys.readouterr().err
 

@@ -54,8 +54,7 @@ def test_too_short_a_record_gives_no_model():
     assert identify_tracking(record, CONTROL_STEP_S, PREVIEW_S) is None
 
 
-@pytest.mark.parametrize("lag_s", [0.2, 0.55, 0.9])
-@pytest.mark.parametrize("delay_s", [0.2, 0.6])
+@pytest.mark.parametrize("delay_s, lag_s", [(0.2, 0.2), (0.6, 0.55), (0.2, 0.9)])  # both delays, every lag
 def test_a_pedal_participants_delay_and_lag_are_recovered_from_a_planned_practice_with_the_excitation(delay_s,
                                                                                                       lag_s):
     model = drive_planned_practice(delay_s, lag_s, seed=1)

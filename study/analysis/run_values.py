@@ -25,7 +25,8 @@ from study.recording.protocol import MAX_BLOCKS
 STEP_COLUMNS = ("position_m", "fuel_ml", "error_mps2")
 """The step log's columns read; each is a number or ``n/a`` on every row."""
 OPTIONAL_STEP_COLUMNS = ("saturated", "late_solve", "cap_bound")
-"""Read when present (older step logs lack ``saturated`` and ``cap_bound``)."""
+"""Read when present (older step logs lack ``saturated`` and ``cap_bound``): flags, each 0, 1 or ``n/a``
+(the levels of the data dictionary, :mod:`study.recording.columns`)."""
 MAX_COUNT = 10**9
 """The largest integer a sidecar field may hold (a count, a group), unless :data:`FIELD_LIMITS` says less."""
 FIELD_LIMITS = {"seed": MAX_SEED, "position": MAX_BLOCKS, "group": 2 * MAX_BLOCKS - 1, "session": MAX_SESSION}
@@ -140,5 +141,11 @@ def read_steps(path: Path, running: bool) -> pd.DataFrame:
             index = int(np.flatnonzero(bad.to_numpy())[0])
             raise InputError(f"{path}: line {index + 2}, column {column}: {shown_value(steps[column].iloc[index])} is "
                              f"not a number (expected a finite number of magnitude at most {MAX_MAGNITUDE:g}, or n/a)")
+        if column in OPTIONAL_STEP_COLUMNS:
+            bad = steps[column].notna() & ~numbers.isin((0, 1))
+            if bad.any():
+                index = int(np.flatnonzero(bad.to_numpy())[0])
+                raise InputError(f"{path}: line {index + 2}, column {column}: {shown_value(steps[column].iloc[index])} "
+                                 "is not a flag (expected 0, 1 or n/a)")
         steps[column] = numbers.astype(float)
     return steps

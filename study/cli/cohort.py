@@ -9,14 +9,15 @@ from drivermodel.profile import SHIPPED_PROFILES
 from sim.fuel_models import FUEL_MODELS
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
-from study.cli.session import add_reading_argument, check_driver_choices
+from study.cli.session import add_reading_argument, check_driver_choices, check_recordings_root
 from study.errors import InputError
-from study.executor import check_reachable, checked_scheduler, checked_workers, default_workers
+from study.executor import check_reachable, checked_workers, default_workers
 from study.lab.cohort import MAX_PARTICIPANT_NUMBER, CohortPlan, participant_ids, run_cohort
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE
-from study.lab.protocol import load_protocol
+from study.lab.protocol import check_duration, load_protocol
 from study.lab.session import error_scales
 from study.scenario import SHIPPED_SCENARIOS
+from study.scheduler import checked_scheduler
 
 EXAMPLES = """examples:
   driverloop cohort --synthetic pedal --participants 24 --out study-root
@@ -77,12 +78,14 @@ def run(args) -> int:
     checked_workers(args.workers)
     checked_scheduler(args.scheduler)
     protocol = load_protocol(args.protocol)
+    check_duration(protocol, args.duration)
     scales = error_scales(args.error_scale, args.synthetic, protocol)
     if args.scheduler is not None:
         shipped_only(protocol, args.synthetic)
         check_reachable(args.scheduler)  # before the root is created
     if args.advice is not None:
         protocol = replace(protocol, advice=args.advice)
+    check_recordings_root(args.out)
     out = output_folder(args.out, "--out")
     plan = CohortPlan(protocol, args.protocol or "default", args.synthetic, args.keyboard_mode, scales, args.duration,
                       args.keyboard_reading)

@@ -8,12 +8,13 @@ from sim.sumo_emissions import sumo_available, sumo_version
 from study.cli._outputs import output_folder
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError
-from study.executor import checked_scheduler, checked_workers, default_workers
+from study.executor import checked_workers, default_workers
 from study.headless.figures import plot_reproduction
 from study.headless.report import build_report
 from study.headless.tasks import EpisodeFolder, EpisodeTask, collect, run_pending
 from study.names import MAX_SEED, checked_name
 from study.scenario import CONTROLLER_NAMES, load_scenario, scenario_labels, with_overrides
+from study.scheduler import checked_scheduler
 
 MAX_RUNS = 10_000
 """The most paired seeds a reproduction accepts (``--runs``)."""

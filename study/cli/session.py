@@ -4,6 +4,7 @@ import math
 import os
 import re
 from dataclasses import replace
+from pathlib import Path
 
 from drivermodel.profile import ProfileError, load_profile
 from sim.fuel_models import NOT_AVAILABLE
@@ -14,9 +15,9 @@ from study.lab.calibration import DEFAULT_FILE, MAX_DEVICE
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE, KEYBOARD_MODES
 from study.lab.live import LiveSettings
 from study.lab.participants import DEFAULT_KEYBOARD_READING, KEYBOARD_READINGS, PARTICIPANT_KINDS
-from study.lab.protocol import load_protocol
+from study.lab.protocol import check_duration, load_protocol
 from study.lab.session import SessionOptions, calibrated_joystick, error_scales, run_session
-from study.recording.bids import session_label
+from study.recording.bids import enclosing_participant_folder, session_label
 from study.recording.protocol import ADVICE_MODES, MAX_BLOCK_S, participant_number
 
 EXAMPLES = """examples:
@@ -105,9 +106,11 @@ def run(args) -> int:
     if not args.headless and not os.environ.get("DISPLAY") and os.environ.get("SDL_VIDEODRIVER") != "dummy":
         raise InputError("no display: run with --headless --synthetic ..., or under a display (or Xvfb)")
     protocol = load_protocol(args.protocol)
+    check_duration(protocol, args.duration)
     scales = error_scales(args.error_scale, args.synthetic, protocol)
     if args.input_kind == "joystick" and not args.synthetic:
         calibrated_joystick(args.device, args.calibration)
+    check_recordings_root(args.out)
     places = {"--out": args.out, **({"--screenshot": args.screenshot} if args.screenshot is not None else {})}
     for flag, place in places.items():  # every place checked before any is created
         output_folder(place, flag, create=False)
@@ -181,6 +184,18 @@ def check_driver_choices(args) -> None:
             raise InputError(f"--synthetic {args.synthetic}: {exc}") from None
     if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
         raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
+
+
+def check_recordings_root(path) -> None:
+    """InputError unless ``path`` (``--out``) lies outside every dataset's participant folder
+    (:func:`study.recording.bids.enclosing_participant_folder`)."""
+    try:
+        inside = enclosing_participant_folder(Path(path))
+    except (OSError, RuntimeError) as exc:  # a name the system cannot resolve, a loop of links
+        raise InputError(f"--out {str(path)[:80]}: cannot resolve the folder ({exc})") from None
+    if inside is not None:
+        raise InputError(f"--out {path}: inside {inside.name}, a participant's folder of the dataset at "
+                         f"{inside.parent}; choose a folder outside every sub-* folder")
 
 
 def window_size(text: str) -> tuple[int, int]:

@@ -6,10 +6,11 @@ from pathlib import Path
 from sim.files import write_json_atomically
 from study.cli._outputs import output_folder
 from study.cli._subcommand import add_subcommand
-from study.executor import checked_scheduler, checked_workers, default_workers
+from study.executor import checked_workers, default_workers
 from study.headless.figures import plot_sweep
 from study.headless.grid import load_grid, summary_table
 from study.headless.tasks import EpisodeFolder, collect, run_pending
+from study.scheduler import checked_scheduler
 
 EXAMPLES = """examples:
   driverloop sweep grid.toml --out results/sweep

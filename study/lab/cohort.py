@@ -154,18 +154,22 @@ def run_cohort(plan: CohortPlan, participants: list[str], root: Path, command: s
     Raises
     ------
     InputError
-        The root holds another protocol's runs or, without ``overwrite``, participants of
-        another configuration (:meth:`CohortRoot.pending`): before anything is run.
+        The root's cohort files or dataset files are not right, it holds another
+        protocol's runs or, without ``overwrite``, participants of another configuration
+        (:meth:`CohortRoot.check`): before anything is created or run.
     """
     started = time.perf_counter()
     runs_each = 1 + len(plan.protocol.blocks)
-    with CohortRoot(root, plan.protocol.name, plan.configuration(), command) as cohort:
+    groups = {p: plan.protocol.order_for(participant_number(p))[0] for p in participants}
+    cohort = CohortRoot(root, plan.protocol.name, plan.configuration(), command)
+    cohort.check(groups, runs_each, overwrite)  # every refusal before the lock, the record or a folder is made
+    with cohort:
         pending = cohort.pending(participants, runs_each, overwrite)
         kept = [p for p in participants if p not in pending]
         others = cohort.other_configurations(participants)
         cohort.begin()
         for participant in kept:
-            cohort.list_kept(participant, plan.protocol.order_for(participant_number(participant))[0])
+            cohort.list_kept(participant, groups[participant])
         done = []
         tasks = [ParticipantTask(p, plan) for p in pending]
         with contextlib.closing(run_all(drive_participant, tasks, workers, "participants", scheduler,

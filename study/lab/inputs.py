@@ -7,7 +7,6 @@ Synthetic participants that read only the HUD (:mod:`study.lab.participants`) pr
 the keys of a :class:`KeyboardInput` or move pedals like a person would.
 """
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -85,22 +84,27 @@ class InputSource(Protocol):
         """The device and its calibration, for the sidecar."""
 
 
-def pygame_arrow_keys() -> tuple[bool, bool]:
-    """Whether Up (or W) and Down (or S) are held now, from pygame's keyboard state."""
-    keys = pygame.key.get_pressed()
-    return bool(keys[pygame.K_UP] or keys[pygame.K_w]), bool(keys[pygame.K_DOWN] or keys[pygame.K_s])
+UP_KEYS = frozenset((pygame.K_UP, pygame.K_w))
+"""The keys that press the throttle (or raise the lever)."""
+DOWN_KEYS = frozenset((pygame.K_DOWN, pygame.K_s))
+"""The keys that press the brake (or lower the lever)."""
 
 
 class KeyboardInput:
     """The arrow keys as pedals, in one of two modes (docs/design.md §11.5).
 
-    ``ramp``: Up (or W) ramps the throttle in at ``press_per_s`` while held, Down (or S)
-    the brake; a released pedal springs back at ``release_per_s``.
+    The keys are read from the key events handed to :meth:`handle_event`, never from
+    the keyboard's polled state, so that no press is lost between two frames: a person
+    may tap a key faster than the frame rate.
 
-    ``lever``: a latched lever. Each press of Up (a rising edge of its pressed state
-    between two reads) moves one held level in [-1, 1] up by ``lever_step``, each press
-    of Down moves it down; level > 0 is the throttle, < 0 the brake, and nothing springs
-    back, so a person can hold a small, steady pedal without holding a key.
+    ``ramp``: Up (or W) ramps the throttle in at ``press_per_s`` while held, Down (or S)
+    the brake; a released pedal springs back at ``release_per_s``. A key pressed and
+    released within one frame ramps that frame.
+
+    ``lever``: a latched lever. Each press of Up (each KEYDOWN) moves one held level in
+    [-1, 1] up by ``lever_step``, each press of Down moves it down; level > 0 is the
+    throttle, < 0 the brake, and nothing springs back, so a person can hold a small,
+    steady pedal without holding a key. Held keys do not repeat (:meth:`start`).
 
     Parameters
     ----------
@@ -110,10 +114,6 @@ class KeyboardInput:
         ``"ramp"`` or ``"lever"``.
     lever_step : float
         The lever's step per press, in (0, 1].
-    keys : callable, optional
-        ``keys() -> (up, down)``, whether each key is held now; the default reads
-        pygame's keyboard (:func:`pygame_arrow_keys`). Synthetic participants press
-        keys through it.
 
     Raises
     ------
@@ -124,36 +124,52 @@ class KeyboardInput:
     name = "keyboard"
 
     def __init__(self, press_per_s: float = 1.5, release_per_s: float = 3.0, mode: str = "ramp",
-                 lever_step: float = 0.1, keys: Callable[[], tuple[bool, bool]] | None = None):
+                 lever_step: float = 0.1):
         require(mode in KEYBOARD_MODES, "mode", "one of " + ", ".join(KEYBOARD_MODES), mode)
         require(press_per_s > 0, "press_per_s", "a number > 0", press_per_s)
         require(release_per_s > 0, "release_per_s", "a number > 0", release_per_s)
         require(0 < lever_step <= 1, "lever_step", "a step in (0, 1]", lever_step)
         self.press, self.release, self.mode, self.lever_step = press_per_s, release_per_s, mode, lever_step
-        self.keys = keys if keys is not None else pygame_arrow_keys
         self.throttle = self.brake = 0.0
         self.level = 0.0  # the lever's level in [-1, 1] (lever mode)
-        self._held = (False, False)
+        self._down: set[int] = set()  # the pedal keys held now
+        self._presses = {UP_KEYS: 0, DOWN_KEYS: 0}  # KEYDOWNs since the last read
+
+    @staticmethod
+    def start() -> None:
+        """Turn key repeat off (pygame's default, set again in case something turned it on):
+        a held key is one press of the lever, and a repeat would be another."""
+        pygame.key.set_repeat()
+
+    def handle_event(self, event) -> str | None:
+        """A pedal key's KEYDOWN or KEYUP; a lost focus releases every key (no KEYUP may follow)."""
+        if event.type == pygame.WINDOWFOCUSLOST:
+            self._down.clear()
+        elif event.type in (pygame.KEYDOWN, pygame.KEYUP) and event.key in UP_KEYS | DOWN_KEYS:
+            if event.type == pygame.KEYUP:
+                self._down.discard(event.key)
+            elif event.key not in self._down:  # a key already down (a repeat) is no new press
+                self._down.add(event.key)
+                self._presses[UP_KEYS if event.key in UP_KEYS else DOWN_KEYS] += 1
+        return None
 
     def read(self, frame: FrameInput) -> Pedals:
-        up, down = (bool(k) for k in self.keys())
+        up_presses, down_presses = self._presses[UP_KEYS], self._presses[DOWN_KEYS]
+        self._presses = {UP_KEYS: 0, DOWN_KEYS: 0}
         if self.mode == "lever":
-            was_up, was_down = self._held
-            presses = int(up and not was_up) - int(down and not was_down)
             # rounded so that steps of 0.1 land on 0.3, not 0.30000000000000004
-            self.level = round(min(max(self.level + presses * self.lever_step, -1.0), 1.0), 12)
+            level = self.level + (up_presses - down_presses) * self.lever_step
+            self.level = round(min(max(level, -1.0), 1.0), 12)
             self.throttle, self.brake = max(self.level, 0.0), max(-self.level, 0.0)
         else:
+            up = up_presses > 0 or bool(self._down & UP_KEYS)
+            down = down_presses > 0 or bool(self._down & DOWN_KEYS)
             self.throttle = self._ramp(self.throttle, up, frame.frame_s)
             self.brake = self._ramp(self.brake, down, frame.frame_s)
-        self._held = (up, down)
         return Pedals(self.throttle, self.brake)
 
     def _ramp(self, value: float, pressed: bool, dt: float) -> float:
         return min(value + self.press * dt, 1.0) if pressed else max(value - self.release * dt, 0.0)
-
-    def handle_event(self, event) -> str | None:
-        return None
 
     def describe(self) -> dict:
         return {"device": "keyboard", "mode": self.mode, "press_per_s": self.press, "release_per_s": self.release,

@@ -13,7 +13,7 @@ from drivermodel.profile import ProfileError, load_profile
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.lab.planner import PlannerSpec, planner_scenario
-from study.recording.protocol import Protocol
+from study.recording.protocol import Block, Protocol
 from study.scenario import load_scenario
 
 
@@ -21,6 +21,24 @@ def load_protocol(name_or_path: str | None) -> Protocol:
     """The shipped default protocol, or one read from TOML, checked whole (:func:`check_protocol`)."""
     path = Path(str(resource("protocols/default.toml"))) if name_or_path in (None, "default") else Path(name_or_path)
     return check_protocol(build(Protocol, read_toml(path), str(path)), str(path))
+
+
+def check_duration(protocol: Protocol, duration_s: float | None) -> None:
+    """InputError unless ``duration_s`` (``--duration``, which replaces every block's
+    duration, the practice's too) is None or at least the shortest block each of
+    ``protocol``'s blocks can drive (:func:`shortest_block_s`)."""
+    if duration_s is None:
+        return
+    shortest = max(shortest_block_s(block) for block in (protocol.practice, *protocol.blocks))
+    if duration_s < shortest - 1e-9:
+        raise InputError(f"--duration: expected at least {shortest:g} s (one control step), got {duration_s:g}")
+
+
+def shortest_block_s(block: Block) -> float:
+    """The shortest ``block`` that can be driven (s): one control step of its scenario. A
+    block shorter than the planner's horizon is planned over the whole horizon all the
+    same, the road going on past the block's end (docs/design.md §7)."""
+    return load_scenario(block.scenario).world.step_s
 
 
 def check_protocol(protocol: Protocol, source: str) -> Protocol:
@@ -57,4 +75,10 @@ def check_protocol(protocol: Protocol, source: str) -> Protocol:
         if protocol.preview_s > horizon_s + 1e-9:
             raise InputError(f"{source}: preview_s: expected at most the planner's horizon of {key} "
                              f"({horizon_s:g} s), got {protocol.preview_s:g}")
+    for key, block in (("practice", protocol.practice),
+                       *((f"blocks[{i}]", b) for i, b in enumerate(protocol.blocks))):
+        shortest = shortest_block_s(block)
+        if block.duration_s < shortest - 1e-9:
+            raise InputError(f"{source}: {key}.duration_s: expected at least {shortest:g} s (one control step), "
+                             f"got {block.duration_s:g}")
     return protocol

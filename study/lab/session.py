@@ -254,7 +254,9 @@ def make_source(options: SessionOptions, block, scenario, number: int):
                               label=f"markov:{profile.driver_id}")
     if options.input_kind == "joystick":
         return _joystick(options)
-    return KeyboardInput(mode=options.keyboard_mode)
+    keyboard = KeyboardInput(mode=options.keyboard_mode)
+    keyboard.start()
+    return keyboard
 
 
 def _error_scale(options: SessionOptions, block) -> float:

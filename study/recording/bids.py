@@ -120,6 +120,19 @@ def check_run_folder(root: Path, participant: str, session: int) -> Path:
     return folder
 
 
+def enclosing_participant_folder(root: Path) -> Path | None:
+    """The participant folder (``sub-<label>``) of a dataset that ``root`` lies in, or is
+    (None if none): a recordings root there would put a dataset inside another's
+    participant, which the outer dataset's validator rejects. A folder is a dataset's
+    when the folder above it holds a ``dataset_description.json`` or ``participants.tsv``."""
+    resolved = Path(root).resolve()
+    for folder in (resolved, *resolved.parents):
+        if folder.name.startswith("sub-") and any(
+                (folder.parent / name).exists() for name in ("dataset_description.json", "participants.tsv")):
+            return folder
+    return None
+
+
 def profile_stem(participant: str, session: int) -> str:
     """``sub-<id>_ses-<n>_profile``: the session's fitted profiles are ``<stem>.json``, ``<stem>-2.json`` ..."""
     return f"sub-{participant}_ses-{session}_profile"

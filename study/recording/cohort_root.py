@@ -13,8 +13,11 @@ exactly the participants that are whole and recorded with the same configuration
 
 import fcntl
 import json
+import math
 import os
+import re
 import shutil
+import stat
 from pathlib import Path
 
 from sim import software_version
@@ -22,7 +25,7 @@ from sim.files import write_json_atomically
 from study.errors import InputError
 from study.fingerprint import configuration_hash, first_difference, short
 from study.recording.bids import SIDECAR, find_runs
-from study.recording.dataset import record_participant
+from study.recording.dataset import check_dataset, record_participant
 from study.recording.files import read_json_object, read_sidecar
 
 RECORD = Path("code") / "driverloop-cohort.json"
@@ -32,6 +35,11 @@ STAGING = ".driverloop-cohort-staging"
 LOCK = ".driverloop-cohort.lock"
 MAX_RECORD_BYTES = 16 * 1024 * 1024
 """The largest cohort record read: a thousand participants' configurations take far less."""
+AFRESH = ("nothing was run (to start afresh, choose another --out, or remove the root's code/ and sub-* "
+          "folders)")
+"""The end of every refusal of a root's cohort files: what a researcher can do."""
+HASH = re.compile(r"[0-9a-f]{64}")
+LABEL = re.compile(r"[0-9A-Za-z]{1,64}")
 
 
 class CohortRoot:
@@ -47,9 +55,28 @@ class CohortRoot:
         self._lock_fd, self._new_lock = None, False
         self.record = {}
 
+    def check(self, groups: dict[str, int], runs_each: int, overwrite: bool = False) -> None:
+        """Every refusal a cohort of ``groups`` (participant -> counterbalancing group) into
+        this root can meet, decided before anything is created: the places of the cohort's
+        lock, staging folder and record, the record itself, the runs there (:meth:`pending`)
+        and the dataset's files.
+
+        Raises
+        ------
+        InputError
+            One line naming the file and what is wrong; nothing is created or changed.
+        """
+        for name, kind in ((LOCK, "file"), (STAGING, "folder"), ("code", "folder"), (str(RECORD), "file")):
+            _require_place(self.root / name, kind)
+        self.record = self._read_record()
+        self.pending(list(groups), runs_each, overwrite)
+        for participant, group in groups.items():
+            check_dataset(self.root, participant, group)
+
     def __enter__(self) -> "CohortRoot":
+        _require_place(self.root / LOCK, "file")
         self._new_lock = not (self.root / LOCK).exists()
-        self._lock_fd = os.open(self.root / LOCK, os.O_RDWR | os.O_CREAT, 0o666)
+        self._lock_fd = os.open(self.root / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o666)
         try:
             fcntl.flock(self._lock_fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -57,13 +84,22 @@ class CohortRoot:
             raise InputError(f"--out {self.root}: another driverloop cohort is writing into it; wait for it to "
                              "end, or choose another folder") from None
         try:
+            _require_place(self.root / STAGING, "folder")
             shutil.rmtree(self.root / STAGING, ignore_errors=True)
-            self.record = read_json_object(self.root / RECORD, "cohort record", "nothing was run",
-                                           MAX_RECORD_BYTES) or {}
+            self.record = self._read_record()
         except BaseException as exc:
             self.__exit__(type(exc))
             raise
         return self
+
+    def _read_record(self) -> dict:
+        """The cohort record, checked whole ({} if there is none)."""
+        path = self.root / RECORD
+        record = read_json_object(path, "cohort record", AFRESH, MAX_RECORD_BYTES, strict=True) or {}
+        problem = _record_problem(record)
+        if problem:
+            raise InputError(f"{path}: not a driverloop cohort record ({problem}); {AFRESH}")
+        return record
 
     def __exit__(self, kind, *_) -> None:
         shutil.rmtree(self.root / STAGING, ignore_errors=True)
@@ -113,11 +149,7 @@ class CohortRoot:
         return sorted(p for p, was in self._recorded_hashes().items() if was != self.hash and p not in participants)
 
     def _recorded_hashes(self) -> dict:
-        listed = self.record.get("participants", {})
-        if not isinstance(listed, dict) or not all(isinstance(v, str) for v in listed.values()):
-            raise InputError(f"{self.root / RECORD}: 'participants': expected an object of participant labels "
-                             "and configuration hashes; nothing was run")
-        return listed
+        return self.record.get("participants", {})
 
     def _difference(self, was: str) -> str:
         before = self.record.get("configurations", {}).get(was)
@@ -175,6 +207,49 @@ class CohortRoot:
     def _write_record(self) -> None:
         (self.root / RECORD).parent.mkdir(exist_ok=True)
         write_json_atomically(self.root / RECORD, self.record, indent=1, allow_nan=False)
+
+
+def _require_place(path: Path, kind: str) -> None:
+    """InputError unless ``path`` is absent or a ``kind`` (``file`` or ``folder``) itself, not a link."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not (stat.S_ISREG(mode) if kind == "file" else stat.S_ISDIR(mode)):
+        found = ("a symbolic link" if stat.S_ISLNK(mode) else "a folder" if stat.S_ISDIR(mode)
+                 else "a file" if stat.S_ISREG(mode) else "a device or a pipe")
+        raise InputError(f"{path}: expected the cohort's {kind} there, found {found}; {AFRESH}")
+
+
+def _record_problem(record: dict) -> str | None:
+    """What is wrong with a cohort record's shape (None if nothing): its participants map labels
+    to hashes, its configurations map each hash to the configuration it is the hash of, and
+    every number in it is finite."""
+    participants, configurations = record.get("participants", {}), record.get("configurations", {})
+    if not isinstance(participants, dict) or not all(
+            isinstance(k, str) and LABEL.fullmatch(k) and isinstance(v, str) and HASH.fullmatch(v)
+            for k, v in participants.items()):
+        return "'participants': expected an object of participant labels and configuration hashes"
+    if not isinstance(configurations, dict) or not all(isinstance(v, dict) for v in configurations.values()):
+        return "'configurations': expected an object of configuration hashes and configurations"
+    if not all(_finite(v) for v in record.values()):
+        return "a number that is not finite"
+    changed = next((k for k, v in configurations.items() if configuration_hash(v) != k), None)
+    if changed is not None:
+        return f"'configurations': the configuration under {short(changed)} is not the one it is the hash of"
+    for key in ("configuration", "configuration_hash"):
+        if key in record and not isinstance(record[key], dict if key == "configuration" else str):
+            return f"'{key}': expected {'an object' if key == 'configuration' else 'a hash'}"
+    return None
+
+
+def _finite(value) -> bool:
+    """Every number within ``value`` (nested lists and objects) is finite."""
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    if isinstance(value, list):
+        return all(_finite(v) for v in value)
+    return not isinstance(value, float) or math.isfinite(value)
 
 
 def _rooted(data: bytes, worker_root: str, root: Path) -> dict:

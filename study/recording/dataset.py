@@ -126,8 +126,20 @@ class _Found:
     ignored: str
 
 
+def check_dataset(root: Path, participant: str, group: int) -> None:
+    """InputError, as :func:`record_participant` would raise it, unless ``participant`` in
+    ``group`` can be listed in the dataset at ``root``; reads only, creates nothing."""
+    participant_label(participant)
+    _read_and_check(Path(root), participant, group)
+
+
 def _read_and_check(root: Path, participant: str, group: int) -> _Found:
     """Every dataset file at ``root``, read and checked (InputError naming the first that is not right)."""
+    lock = root / LOCK_NAME
+    if lock.is_symlink() or (lock.exists() and not lock.is_file()):
+        raise InputError(f"{lock}: expected the dataset's lock file there, found "
+                         f"{'a symbolic link' if lock.is_symlink() else 'a folder' if lock.is_dir() else 'a device or a pipe'}; "
+                         f"{RECORDED_NOTHING}")
     description_path = root / DESCRIPTION_FILE
     description = _read_json_object(description_path, "dataset description")
     _check_generated_by(description_path, description)

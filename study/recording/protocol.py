@@ -47,8 +47,29 @@ PREVIEW_RANGE_S = (1.5, 3.0)
 """How far ahead the followable advice may look: past the ~1.2 s where preview stops
 helping a tracker, short enough that the plan's speed there still follows from what the
 driver does now."""
+MAX_PLANNER_SETTINGS = 100
+"""The most planner settings a protocol may have: each is applied to every block's scenario."""
+MAX_PRIOR_STRENGTH = 1e6
+"""The strongest prior (pseudo-observations per row): some thousand times the transitions
+of an hour's block, so the prior then decides alone, with counts that stay finite."""
+MAX_LEAD_GAP_M = 1000.0
+"""The farthest a simulated car ahead may start (m): beyond it, it is no car ahead."""
+MAX_NAME_CHARS = 100
+"""The longest protocol name (characters): it is recorded in every run's sidecar."""
+MAX_TEXT_CHARS = 2000
+"""The longest description or block instructions (characters): a screenful of text."""
 MAX_PLAN_TRACE_S = 5.0
 """The longest trace of the plan the HUD draws (s): the lab planner's horizon (10 steps of 0.5 s)."""
+
+
+def require_text(text: str, field: str, max_chars: int) -> None:
+    """InvalidField unless ``text`` is at most ``max_chars`` printable characters, line
+    breaks allowed: what the HUD can draw and a sidecar can hold."""
+    require(isinstance(text, str) and len(text) <= max_chars, field, f"a text of at most {max_chars} characters",
+            f"{len(text)} characters" if isinstance(text, str) else text)
+    bad = next((c for c in text if not (c.isprintable() or c == "\n")), None)
+    require(bad is None, field, "printable characters and line breaks", f"the character {bad!r}")
+
 
 
 @dataclass(frozen=True)
@@ -97,6 +118,7 @@ class Block:
                 f"a number in [0, {MAX_BLOCK_DISTANCE_M:g}] (m)", self.distance_m)
         require(0 <= self.end_at_m <= MAX_BLOCK_DISTANCE_M, "end_at_m",
                 f"a position in [0, {MAX_BLOCK_DISTANCE_M:g}] (m; 0: no place)", self.end_at_m)
+        require_text(self.instructions, "instructions", MAX_TEXT_CHARS)
 
 
 @dataclass(frozen=True)
@@ -182,10 +204,14 @@ class Protocol:
                                          "controller.mpc.weights.advice_change=1.0")
 
     def __post_init__(self):
+        require_text(self.name, "name", MAX_NAME_CHARS)
+        require_text(self.description, "description", MAX_TEXT_CHARS)
         require(1 <= len(self.blocks) <= MAX_BLOCKS, "blocks", f"1 to {MAX_BLOCKS} experimental blocks")
         require(self.counterbalance in ("latin", "fixed"), "counterbalance", "latin or fixed", self.counterbalance)
-        require(self.prior_strength >= 0, "prior_strength", "a number >= 0", self.prior_strength)
-        require(self.lead_vehicle_gap_m >= 0, "lead_vehicle_gap_m", "a number >= 0", self.lead_vehicle_gap_m)
+        require(0 <= self.prior_strength <= MAX_PRIOR_STRENGTH, "prior_strength",
+                f"a number in [0, {MAX_PRIOR_STRENGTH:g}] (pseudo-observations per row)", self.prior_strength)
+        require(0 <= self.lead_vehicle_gap_m <= MAX_LEAD_GAP_M, "lead_vehicle_gap_m",
+                f"a gap in [0, {MAX_LEAD_GAP_M:g}] m (0: no car ahead)", self.lead_vehicle_gap_m)
         require(self.lead_vehicle_driving in LEAD_DRIVING, "lead_vehicle_driving",
                 "one of " + ", ".join(LEAD_DRIVING), self.lead_vehicle_driving)
         require(self.advice in ADVICE_MODES, "advice", " or ".join(ADVICE_MODES), self.advice)
@@ -198,6 +224,8 @@ class Protocol:
         require(0 < self.marker_share <= 1, "marker_share", "a share in (0, 1]", self.marker_share)
         require(0 <= self.plan_trace_s <= MAX_PLAN_TRACE_S, "plan_trace_s",
                 f"a duration in [0, {MAX_PLAN_TRACE_S:g}] s", self.plan_trace_s)
+        require(len(self.planner_settings) <= MAX_PLANNER_SETTINGS, "planner_settings",
+                f"at most {MAX_PLANNER_SETTINGS} settings", f"{len(self.planner_settings)} settings")
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)

@@ -12,6 +12,8 @@ import math
 from collections import deque
 from dataclasses import asdict
 
+import pygame
+
 from sim.params import KMH_PER_MPS, VehicleParams
 from sim.validation import require
 from sim.vehicle import resistance_mps2
@@ -67,7 +69,7 @@ class KeyboardParticipant:
         require(reading in KEYBOARD_READINGS, "reading", "one of " + ", ".join(KEYBOARD_READINGS), reading)
         self.reading = reading
         self.keys = (False, False)
-        self.keyboard = KeyboardInput(mode=mode, keys=lambda: self.keys)
+        self.keyboard = KeyboardInput(mode=mode)
         self.eyes = DelayedDisplay(params.delay_s)
         self.light = LightRule(params.comfort_decel_mps2, params.stop_margin_m, -vehicle.u_min_mps2, params.delay_s,
                                self._reaction_s(0.0), params.anticipation_decel_mps2)
@@ -88,11 +90,18 @@ class KeyboardParticipant:
             self.light.reaction_s = self._reaction_s(seen.throttle)
             stopping = self.light.update(seen, target_band_kmh(seen, self.cruise_kmh, 0.0)[0])
         self.braking = stopping and (self.braking or seen.speed_kmh > self.light.stop_speed_kmh(seen))
-        if self.keyboard.mode == "lever":
-            self.keys = self._tap(seen, stopping, frame.time_s)
-        else:
-            self.keys = self._hold(seen, stopping, frame.time_s)
+        keys = self._tap(seen, stopping, frame.time_s) if self.keyboard.mode == "lever" else \
+            self._hold(seen, stopping, frame.time_s)
+        self._press(keys)
         return self.keyboard.read(frame)
+
+    def _press(self, keys: tuple[bool, bool]) -> None:
+        """Press or release the arrow keys to hold ``keys`` (up, down), as key events to the
+        keyboard, the way a person's reach it (:meth:`KeyboardInput.handle_event`)."""
+        for key, now, before in zip((pygame.K_UP, pygame.K_DOWN), keys, self.keys):
+            if now != before:
+                self.keyboard.handle_event(pygame.event.Event(pygame.KEYDOWN if now else pygame.KEYUP, key=key))
+        self.keys = keys
 
     def _hold(self, d: Display | None, stopping: bool, now_s: float) -> tuple[bool, bool]:
         """Ramp mode: which keys to hold, switching no sooner than ``dwell_s`` after the last switch.
