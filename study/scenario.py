@@ -12,6 +12,7 @@ import tomllib
 from collections.abc import Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from pathlib import Path
 
 from assist.glosa import GlosaConfig
@@ -164,8 +165,25 @@ def load_scenario(name_or_path: str, settings: tuple[str, ...] = ()) -> Scenario
     ------
     InputError
         With a one-line message naming the file and key.
+
+    Notes
+    -----
+    A shipped scenario is read once per set of settings and handed out again (a scenario
+    is immutable, and so are the shipped files): a session checks and builds its
+    protocol's blocks from them some seventy times. A file given by path is read each time.
     """
-    path = scenario_path(name_or_path)
+    if name_or_path in SHIPPED_SCENARIOS:
+        return _shipped_scenario(name_or_path, tuple(settings))
+    return _read_scenario(scenario_path(name_or_path), tuple(settings))
+
+
+@lru_cache(maxsize=256)
+def _shipped_scenario(name: str, settings: tuple[str, ...]) -> Scenario:
+    """A shipped scenario with ``settings``, kept (a refusal is never kept)."""
+    return _read_scenario(shipped_scenario_path(name), settings)
+
+
+def _read_scenario(path: Path, settings: tuple[str, ...]) -> Scenario:
     data = read_toml(path)
     if "name" not in data:
         data["name"] = _name_from_file(path)
