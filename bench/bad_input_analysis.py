@@ -27,7 +27,7 @@ LAB_PARTICIPANTS = ("P01", "P02", "P03")
 LAB_STEPS = 20
 LAB_BINS = [-0.3, 0.0, 0.3]
 LAB_Q = [[0.6, 0.3, 0.1], [0.2, 0.6, 0.2], [0.1, 0.3, 0.6]]
-LAB_MPG = {"none": 38.0, "passive": 40.0, "personalised": 43.0, "paper-smpc": 41.5}
+LAB_MPG = {"passive": 40.0, "personalised": 43.0, "paper-smpc": 41.5}
 
 
 def run_prefix(participant: str = "P02", run: int = 3, older_layout: bool = False) -> str:
@@ -63,6 +63,7 @@ def _lab(older_layout: bool) -> tuple:
              f"{LAB}/participants.tsv": "participant_id\tgroup\n", f"{LAB}/README.md": "# case\n"}
     for number, participant in enumerate(LAB_PARTICIPANTS, start=1):
         group, order = protocol.order_for(number)
+        order = tuple(b for b in order if b.condition != "none")  # the three advised conditions: none is not in it
         files[f"{LAB}/participants.tsv"] += f"sub-{participant}\t{group}\n"
         for position, block in enumerate((protocol.practice, *order)):
             run = position + 1
@@ -89,7 +90,7 @@ def _lab(older_layout: bool) -> tuple:
 
 def lab(older_layout: bool = False) -> dict:
     """A valid small recordings root: three participants of the shipped protocol, a practice
-    block and the three conditions each, with the recorder's columns (built once)."""
+    block and its three advised conditions each (its block without advice left out), with the recorder's columns (built once)."""
     return dict(_lab(older_layout))
 
 
@@ -266,7 +267,7 @@ def analysis() -> list[Case]:
                              ("without '-'", "passive"))]
     s = ("session", "--participant", "P01", "--headless", "--synthetic", "pedal", "--duration", "1")
     c += [Case(k, f"session --error-scale {value}", (*s, "--error-scale", value, "--out", "out"), ("--error-scale",))
-          for value in ("bogus=2", "none=2", "passive=0", "passive=11", "passive=x", "passive", "passive=nan")]
+          for value in ("bogus=2", "passive=0", "passive=11", "passive=x", "passive", "passive=nan")]
     c += [Case(k, f"session --error-scale with --synthetic {who}", ("session", "--participant", "P01", "--headless",
                                                                      "--synthetic", who, "--duration", "1",
                                                                      "--error-scale", "passive=2", "--out", "out"),
