@@ -40,7 +40,7 @@ def test_an_integer_of_400_digits_in_a_planner_setting_is_refused_naming_the_set
     err = refused(capsys, tmp_path, ["cohort", "--synthetic", "perfect", "--participants", "1", "--workers", "1",
                                      "--protocol", str(tmp_path / "p.toml"), "--out", str(tmp_path / "r")],
                   "planner_settings[", "opening_margin_s")
-    assert len(err) < 400, "the setting is shown cut, not in full"
+    assert HUGE not in err, "the setting is shown cut, not in full"
 
 
 @pytest.mark.parametrize("key, value", [("prior_strength", "1e20"), ("prior_strength", "2e6"),

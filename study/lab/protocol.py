@@ -45,9 +45,10 @@ def check_protocol(protocol: Protocol, source: str) -> Protocol:
     """``protocol`` if every block of it can be driven, else InputError naming ``source`` and the key.
 
     Checked before anything is recorded: the population profile reads, and every block's
-    scenario loads and builds its condition's planner with the planner settings applied,
-    whose horizon reaches as far as the advice previews (the fields themselves, seeds,
-    durations, the advice mode, are checked as the protocol is read).
+    scenario loads, lasts at least one control step (:func:`shortest_block_s`) and builds
+    its condition's planner with the planner settings applied, whose horizon reaches as
+    far as the advice previews (the fields themselves, seeds, the advice mode, are checked
+    as the protocol is read).
     """
     try:
         load_profile(protocol.population_profile)
@@ -59,6 +60,10 @@ def check_protocol(protocol: Protocol, source: str) -> Protocol:
             load_scenario(block.scenario)
         except InputError as exc:
             raise InputError(f"{source}: {key}.scenario: {exc}") from None
+        shortest = shortest_block_s(block)
+        if block.duration_s < shortest - 1e-9:
+            raise InputError(f"{source}: {key}.duration_s: expected at least {shortest:g} s (one control step), "
+                             f"got {block.duration_s:g}")
         if block.condition == "none":
             continue
         for i, setting in enumerate(protocol.planner_settings):
@@ -75,10 +80,4 @@ def check_protocol(protocol: Protocol, source: str) -> Protocol:
         if protocol.preview_s > horizon_s + 1e-9:
             raise InputError(f"{source}: preview_s: expected at most the planner's horizon of {key} "
                              f"({horizon_s:g} s), got {protocol.preview_s:g}")
-    for key, block in (("practice", protocol.practice),
-                       *((f"blocks[{i}]", b) for i, b in enumerate(protocol.blocks))):
-        shortest = shortest_block_s(block)
-        if block.duration_s < shortest - 1e-9:
-            raise InputError(f"{source}: {key}.duration_s: expected at least {shortest:g} s (one control step), "
-                             f"got {block.duration_s:g}")
     return protocol

@@ -17,7 +17,6 @@ import math
 import os
 import re
 import shutil
-import stat
 from pathlib import Path
 
 from sim import software_version
@@ -26,7 +25,7 @@ from study.errors import InputError
 from study.fingerprint import configuration_hash, first_difference, short
 from study.recording.bids import SIDECAR, find_runs
 from study.recording.dataset import check_dataset, record_participant
-from study.recording.files import read_json_object, read_sidecar
+from study.recording.files import check_place, read_json_object, read_sidecar
 
 RECORD = Path("code") / "driverloop-cohort.json"
 """The cohort's record, relative to the root."""
@@ -210,15 +209,7 @@ class CohortRoot:
 
 
 def _require_place(path: Path, kind: str) -> None:
-    """InputError unless ``path`` is absent or a ``kind`` (``file`` or ``folder``) itself, not a link."""
-    try:
-        mode = os.lstat(path).st_mode
-    except FileNotFoundError:
-        return
-    if not (stat.S_ISREG(mode) if kind == "file" else stat.S_ISDIR(mode)):
-        found = ("a symbolic link" if stat.S_ISLNK(mode) else "a folder" if stat.S_ISDIR(mode)
-                 else "a file" if stat.S_ISREG(mode) else "a device or a pipe")
-        raise InputError(f"{path}: expected the cohort's {kind} there, found {found}; {AFRESH}")
+    check_place(path, kind, f"the cohort's {kind}", AFRESH)
 
 
 def _record_problem(record: dict) -> str | None:

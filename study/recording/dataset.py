@@ -20,7 +20,7 @@ from sim.files import write_json_atomically, write_text_atomically
 from study.errors import InputError
 from study.recording.bids import TASK, participant_label
 from study.recording.columns import BEH_COLUMN_DESCRIPTIONS, EVENT_COLUMN_DESCRIPTIONS
-from study.recording.files import read_json_object, read_text
+from study.recording.files import check_place, read_json_object, read_text
 
 DATASET_NAME = "driverloop eco-driving lab recordings"
 BIDS_VERSION = "1.9.0"
@@ -135,11 +135,7 @@ def check_dataset(root: Path, participant: str, group: int) -> None:
 
 def _read_and_check(root: Path, participant: str, group: int) -> _Found:
     """Every dataset file at ``root``, read and checked (InputError naming the first that is not right)."""
-    lock = root / LOCK_NAME
-    if lock.is_symlink() or (lock.exists() and not lock.is_file()):
-        raise InputError(f"{lock}: expected the dataset's lock file there, found "
-                         f"{'a symbolic link' if lock.is_symlink() else 'a folder' if lock.is_dir() else 'a device or a pipe'}; "
-                         f"{RECORDED_NOTHING}")
+    check_place(root / LOCK_NAME, "file", "the dataset's lock file", RECORDED_NOTHING)
     description_path = root / DESCRIPTION_FILE
     description = _read_json_object(description_path, "dataset description")
     _check_generated_by(description_path, description)

@@ -33,6 +33,23 @@ def write_sidecar(path: Path, document: dict) -> None:
 
 
 
+def check_place(path: Path, kind: str, what: str, consequence: str) -> None:
+    """InputError unless ``path`` is absent or is itself a ``kind`` (``file`` or ``folder``),
+    not a link: a place a recording writes into (a lock, a staging folder).
+
+    The message names ``path`` and what is there, expected ``what``, and ends with
+    ``consequence``.
+    """
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not (stat.S_ISREG(mode) if kind == "file" else stat.S_ISDIR(mode)):
+        found = ("a symbolic link" if stat.S_ISLNK(mode) else "a folder" if stat.S_ISDIR(mode)
+                 else "a file" if stat.S_ISREG(mode) else "a device or a pipe")
+        raise InputError(f"{path}: expected {what} there, found {found}; {consequence}")
+
+
 def read_bytes(path: Path, what: str, consequence: str, max_bytes: int | None = None) -> bytes | None:
     """``path``'s bytes, None if there is no such file.
 
