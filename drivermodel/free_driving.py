@@ -73,8 +73,8 @@ class FreeDrivingConfig:
         require_non_negative(self, "desired_speed_mps", "time_gap_s", "standstill_gap_m", "sight_m", "amber_s")
         for name in ("desired_speed_mps", "accel_mps2", "decel_mps2", "time_gap_s", "standstill_gap_m", "exponent",
                      "sight_m", "amber_s", "stop_decel_mps2", "hold_brake_mps2"):
-            require(math.isfinite(getattr(self, name)) and getattr(self, name) <= 1e6, name, "a finite number",
-                    getattr(self, name))
+            require(math.isfinite(getattr(self, name)) and getattr(self, name) <= 1e6, name,
+                    "a finite number of at most 1e6", getattr(self, name))
 
 
 def idm_acceleration_mps2(speed_mps: float, desired_mps: float, gap_m: float, closing_mps: float,

@@ -57,10 +57,9 @@ def check_protocol(protocol: Protocol, source: str) -> Protocol:
     for key, block in (("practice", protocol.practice),
                        *((f"blocks[{i}]", b) for i, b in enumerate(protocol.blocks))):
         try:
-            load_scenario(block.scenario)
+            shortest = shortest_block_s(block)  # the scenario loads
         except InputError as exc:
             raise InputError(f"{source}: {key}.scenario: {exc}") from None
-        shortest = shortest_block_s(block)
         if block.duration_s < shortest - 1e-9:
             raise InputError(f"{source}: {key}.duration_s: expected at least {shortest:g} s (one control step), "
                              f"got {block.duration_s:g}")
