@@ -58,7 +58,7 @@ import casadi as ca
 import numpy as np
 
 from assist.smoothing import SmoothOps, smooth_positive
-from sim.fuel import fuel_rate_mlps
+from sim.fuel import braked_fuel_rate_mlps, fuel_rate_mlps
 from sim.fuel_fit import objective_rate_mlps
 from sim.params import FuelParams, VehicleParams
 from sim.validation import require, require_non_negative, require_positive
@@ -249,7 +249,8 @@ class MpcProblem:
         d of the marker formulation: the first d decisions are the committed commands, and
         the tracker reads the speed d steps before the step it acts in.
     fuel_model : str
-        The fuel of the cost: ``eq2`` (the paper's, under the smoothed ops), a model of
+        The fuel of the cost: ``eq2`` (the paper's, under the smoothed ops), ``eq2-braked``
+        (Eq. 2 with the fuel of the speed braked away, :func:`sim.fuel.braked_fuel_rate_mlps`), a model of
         :data:`sim.fuel_fit.FITTED_MODELS` (its smooth fit), ``sumo`` (the mean of those fits) or
         ``sumo-max`` (their smooth maximum; :func:`sim.fuel_fit.objective_rate_mlps`).
     """
@@ -299,8 +300,7 @@ class MpcProblem:
                 uf = self._saturated(gain * y + errors[j])
             else:
                 uf = u[j] + errors[j]
-            fuel_rate = fuel_rate_mlps(v, uf, self.vehicle, self.fuel, ops) if self.fuel_model == "eq2" \
-                else objective_rate_mlps(self.fuel_model, v, uf, self.vehicle, ca.tanh, ca.sqrt)
+            fuel_rate = self._fuel_rate(v, uf, ops)
             s_next, v_next = vehicle_step(s, v, uf, dt, self.vehicle, ops)
             gap = lead_s[j] - s_next
             r = w.standstill_gap_m + w.time_headway_s * (v_next - lead_v[j]) - gap
@@ -325,6 +325,14 @@ class MpcProblem:
             seen.append(v_next)
             s, v = s_next, v_next
         return cost, ca.vertcat(*speeds)
+
+    def _fuel_rate(self, v, uf, ops):
+        """The rate the objective prices (ml/s): Eq. 2, Eq. 2 with the braked speed's fuel, or a fit."""
+        if self.fuel_model == "eq2":
+            return fuel_rate_mlps(v, uf, self.vehicle, self.fuel, ops)
+        if self.fuel_model == "eq2-braked":
+            return fuel_rate_mlps(v, uf, self.vehicle, self.fuel, ops) + braked_fuel_rate_mlps(v, uf, self.fuel, ops)
+        return objective_rate_mlps(self.fuel_model, v, uf, self.vehicle, ca.tanh, ca.sqrt)
 
     def _stop_shortfall(self, gap, speed, lead_speed):
         """How far the room to stop behind the braking lead falls short of what stopping needs (m):

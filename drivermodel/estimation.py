@@ -12,7 +12,7 @@ time the row is left again, so the estimate tracks a driver who changes.
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
+from scipy.special import betaincinv
 
 from drivermodel.chain import MarkovChain
 from sim.validation import require
@@ -69,11 +69,13 @@ def credible_intervals(counts: np.ndarray, prior: DirichletPrior, level: float =
     alpha = counts + prior.concentration
     rest = alpha.sum(axis=1, keepdims=True) - alpha
     tail = (1.0 - level) / 2.0
-    lower = stats.beta.ppf(tail, alpha, rest)
-    upper = stats.beta.ppf(1.0 - tail, alpha, rest)
+    # The Beta(alpha, rest) quantile is the inverse regularised incomplete beta function
+    # (scipy.stats.beta.ppf computes it so; scipy.special spares every planner process scipy.stats).
+    lower = betaincinv(alpha, rest, tail)
+    upper = betaincinv(alpha, rest, 1.0 - tail)
     at_zero, at_one = alpha <= 1.0, (rest <= 1.0) & ~(alpha <= 1.0)
-    lower = np.where(at_zero, 0.0, np.where(at_one, stats.beta.ppf(1.0 - level, alpha, rest), lower))
-    upper = np.where(at_zero, stats.beta.ppf(level, alpha, rest), np.where(at_one, 1.0, upper))
+    lower = np.where(at_zero, 0.0, np.where(at_one, betaincinv(alpha, rest, 1.0 - level), lower))
+    upper = np.where(at_zero, betaincinv(alpha, rest, level), np.where(at_one, 1.0, upper))
     return lower, upper
 
 

@@ -16,7 +16,6 @@ are counted only within a run. The profile's Q is the Dirichlet posterior mean, 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from drivermodel.bins import ErrorBins
 from drivermodel.chain import MarkovChain
@@ -62,11 +61,13 @@ def _contingency_g(table: np.ndarray) -> tuple[float, int]:
     table = table[table.sum(axis=1) > 0][:, table.sum(axis=0) > 0]
     if table.shape[0] < 2 or table.shape[1] < 2:
         return 0.0, 0
+    from scipy import stats  # here, as below: scipy.stats takes 2 s to load, and a session fits no profile
     result = stats.chi2_contingency(table, correction=False, lambda_="log-likelihood")
     return float(result.statistic), int(result.dof)
 
 
 def _g_test(g2: float, df: int) -> GTest:
+    from scipy import stats
     return GTest(g2, df, float(stats.chi2.sf(g2, df)) if df > 0 else 1.0)
 
 

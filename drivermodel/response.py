@@ -28,7 +28,6 @@ from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 from scipy.special import softmax
 
 from sim.messages import DriverResponse
@@ -144,6 +143,7 @@ class _Candidate:
     """
 
     def __init__(self, forgetting: float, output_error: bool):
+        from filterpy.kalman import KalmanFilter  # here: filterpy loads scipy.stats (2 s), which a planner never needs
         self.kf = KalmanFilter(dim_x=2, dim_z=1)
         self.kf.x = np.array([[PRIOR_PARAMETERS[0]], [PRIOR_PARAMETERS[1]]])
         self.kf.P = np.eye(2) * PRIOR_VARIANCE

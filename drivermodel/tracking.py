@@ -36,7 +36,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 from scipy.special import softmax
 
 from drivermodel.response import GAIN_RANGE, ResponseModel
@@ -169,6 +168,7 @@ def identify_tracking(record: TrackingRecord, control_step_s: float, preview_s: 
 def _fit(a: np.ndarray, seen: np.ndarray, usable: np.ndarray, split: int, d: int, lag_s: float,
          h: float) -> _Candidate:
     """K and c for one (delay, lag) on the samples before ``split``; scored after it."""
+    from scipy.signal import lfilter  # here: scipy.signal loads scipy.stats (2 s), which a session mostly never needs
     alpha = math.exp(-h / lag_s)
     lagged = lfilter([1.0 - alpha], [1.0, -alpha], seen)  # s(k), from s = e(0) at rest
     fit, test = usable.copy(), usable.copy()

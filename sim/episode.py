@@ -123,8 +123,21 @@ def run_episode(world: WorldConfig, controllers: Sequence[Controller], drivers: 
         if on_step is not None:
             on_step(k)
 
-    end_s = steps * dt
-    trajectory = pd.DataFrame(cols)
+    final_gaps = [None] + [positions[i - 1] - positions[i] - vp.length_m for i in range(1, n)]
+    return episode_result(seed, world, road, pd.DataFrame(cols), crossings, events, positions, final_gaps)
+
+
+def episode_result(seed: int, world: WorldConfig, road: Road, trajectory: pd.DataFrame, crossings: list,
+                   events: list, final_positions_m: Sequence[float], final_gaps_m: Sequence[float | None]
+                   ) -> EpisodeResult:
+    """An episode's result from its trajectory rows (:data:`TRAJECTORY_COLUMNS`), stop-line
+    crossings ``(vehicle, light, time_s, phase)`` and events ``(time_s, vehicle, event)``:
+    every vehicle's trace scored under the world's fuel models, and its metrics.
+
+    ``final_positions_m`` and ``final_gaps_m`` are each vehicle's after the last step (the
+    leader's gap is None)."""
+    n, vp, fp, dt = world.vehicles, world.vehicle, world.fuel, world.step_s
+    end_s = world.steps * dt
     trajectory["light_phase"] = trajectory["light_phase"].astype("string")
     crossings_df = pd.DataFrame(crossings, columns=["vehicle", "light", "time_s", "phase"])
     lights_df = pd.DataFrame(
@@ -139,8 +152,8 @@ def run_episode(world: WorldConfig, controllers: Sequence[Controller], drivers: 
         vehicle_metrics(
             vehicle=i + 1,
             rows=by_vehicle[i],
-            final_position_m=positions[i],
-            final_gap_m=(positions[i - 1] - positions[i] - vp.length_m) if i > 0 else None,
+            final_position_m=final_positions_m[i],
+            final_gap_m=final_gaps_m[i],
             crossings=crossings_df[crossings_df["vehicle"] == i + 1],
             route_end_m=route_end_m,
             step_s=dt,

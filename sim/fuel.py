@@ -23,6 +23,19 @@ def fuel_rate_mlps(speed_mps, applied_mps2, vehicle: VehicleParams, fuel: FuelPa
     return ops.floor_zero((1.0 - zeta) * (cruise + accel) + zeta * fuel.idle_rate_mlps)
 
 
+def braked_fuel_rate_mlps(speed_mps, applied_mps2, fuel: FuelParams, ops: ModelOps = EXACT):
+    """The fuel Eq. 2 charged for the speed that braking throws away, in ml/s.
+
+    Eq. 2 charges ``c0 + c1 v + c2 v^2`` ml per m/s of speed gained at speed v; braking
+    with ``u^f < 0`` destroys ``-u^f`` m/s of it each second, which Eq. 2 prices at its
+    idle rate alone. HBEFA4 and PHEMlight5 charge that energy where it was bought, so a
+    plan that prices it, ``eq2-braked``, stops buying speed it brakes away
+    (docs/design.md §3.10).
+    """
+    v = speed_mps
+    return ops.floor_zero(-applied_mps2) * (fuel.c0 + v * (fuel.c1 + v * fuel.c2))
+
+
 def miles_per_gallon(distance_m: float, fuel_ml: float) -> float:
     """Fuel economy in miles per US gallon; NaN when no fuel was used."""
     if fuel_ml <= 0.0:

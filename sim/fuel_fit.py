@@ -30,8 +30,9 @@ from sim.params import VehicleParams
 
 FITTED_MODELS = ("hbefa4", "phemlight5")
 """The SUMO models with a shipped smooth fit."""
-OBJECTIVES = ("eq2",) + FITTED_MODELS + ("sumo", "sumo-max")
-"""The fuel an MPC's cost can price: Eq. 2, one fit, ``sumo`` (the mean of every fit) or
+OBJECTIVES = ("eq2", "eq2-braked") + FITTED_MODELS + ("sumo", "sumo-max")
+"""The fuel an MPC's cost can price: Eq. 2, Eq. 2 with the braked speed's fuel
+(:func:`sim.fuel.braked_fuel_rate_mlps`), one fit, ``sumo`` (the mean of every fit) or
 ``sumo-max`` (their smooth maximum: what the dearest model charges)."""
 MAX_SMOOTHING_MLPS = 0.01
 """Width of ``sumo-max``'s smooth maximum, ``(x + y + sqrt((x - y)^2 + w^2)) / 2`` (ml/s)."""
@@ -82,8 +83,8 @@ def fitted_rate_mlps(coefficients, speed_mps, applied_mps2, vehicle: VehiclePara
 
 
 def objective_models(objective: str) -> tuple[str, ...]:
-    """The fitted models whose rates a fuel objective combines (none for ``eq2``)."""
-    return {"eq2": (), "sumo": FITTED_MODELS, "sumo-max": FITTED_MODELS}.get(objective, (objective,))
+    """The fitted models whose rates a fuel objective combines (none for ``eq2`` and ``eq2-braked``)."""
+    return {"eq2": (), "eq2-braked": (), "sumo": FITTED_MODELS, "sumo-max": FITTED_MODELS}.get(objective, (objective,))
 
 
 def objective_rate_mlps(objective: str, speed_mps, applied_mps2, vehicle: VehicleParams, tanh=np.tanh, sqrt=np.sqrt):

@@ -100,24 +100,38 @@ def fuel_rates_mgps(speeds_mps: np.ndarray, accels_mps2: np.ndarray, emission_cl
     """
     speeds = np.asarray(speeds_mps, dtype=float)
     accels = np.asarray(accels_mps2, dtype=float)
-    home = sumo_home()
+    sumo_home()
     if speeds.size == 0:
         return np.zeros(0)
-    env = dict(os.environ, SUMO_HOME=str(home))
     with tempfile.TemporaryDirectory(prefix="driverloop-sumo-") as folder:
         timeline, output = Path(folder) / "timeline.csv", Path(folder) / "rates.csv"
         times = np.arange(speeds.size) * step_s
         np.savetxt(timeline, np.column_stack([times, speeds, accels]), delimiter=";", fmt="%.9g")
-        command = [str(home / "bin" / "emissionsDrivingCycle"), "--timeline-file", str(timeline),
-                   "--emission-class", emission_class, "--output", str(output), "--slope", repr(math.degrees(grade_rad)), "--no-warnings"]
-        done = subprocess.run(command, capture_output=True, text=True, env=env, timeout=TIMEOUT_S, check=False)
-        if done.returncode != 0:
-            message = (done.stderr.strip() or done.stdout.strip() or f"exit {done.returncode}").splitlines()[0]
-            raise RuntimeError(f"SUMO's emissionsDrivingCycle failed on {emission_class}: {message}")
+        run_sumo_binary("emissionsDrivingCycle", ["--timeline-file", str(timeline), "--emission-class", emission_class,
+                                                  "--output", str(output), "--slope", repr(math.degrees(grade_rad)),
+                                                  "--no-warnings"], f" on {emission_class}")
         rates = np.loadtxt(output, delimiter=";", ndmin=2)
     if rates.shape[0] != speeds.size:
         raise RuntimeError(f"SUMO's emissionsDrivingCycle returned {rates.shape[0]} rows for {speeds.size} samples")
     return rates[:, FUEL_COLUMN]
+
+
+def run_sumo_binary(name: str, arguments: list[str], about: str = "", timeout_s: float = TIMEOUT_S) -> None:
+    """Run one of the wheel's binaries (``bin/<name>``) with ``SUMO_HOME`` set.
+
+    Raises
+    ------
+    SumoUnavailable
+        Without the wheel.
+    RuntimeError
+        When it fails: ``SUMO's <name> failed<about>:`` and its first line of complaint.
+    """
+    home = sumo_home()
+    done = subprocess.run([str(home / "bin" / name), *arguments], capture_output=True, text=True,
+                          env=dict(os.environ, SUMO_HOME=str(home)), timeout=timeout_s, check=False)
+    if done.returncode != 0:
+        message = (done.stderr.strip() or done.stdout.strip() or f"exit {done.returncode}").splitlines()[0]
+        raise RuntimeError(f"SUMO's {name} failed{about}: {message}")
 
 
 @cache

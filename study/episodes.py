@@ -12,6 +12,7 @@ from drivermodel.free_driving import FreeDriver
 from drivermodel.profile import ProfileError
 from drivermodel.synthetic import make_driver
 from sim.episode import EpisodeResult, run_episode
+from sim.sumo_corridor import run_sumo_glosa
 from study.errors import InputError
 from study.scenario import Scenario, controller_model
 
@@ -50,6 +51,12 @@ def build_drivers(scenario: Scenario, seed: int) -> list:
 
 
 def run_scenario(scenario: Scenario, seed: int, on_step: Callable[[int], None] | None = None) -> EpisodeResult:
-    """Run one headless episode of ``scenario`` with ``seed``."""
+    """Run one headless episode of ``scenario`` with ``seed`` (``sumo-glosa`` by SUMO's binary, in one call)."""
+    if scenario.controller.name == "sumo-glosa":
+        result = run_sumo_glosa(scenario.world, scenario.controller.sumo_glosa, seed)
+        if on_step is not None:
+            for k in range(scenario.world.steps):
+                on_step(k)
+        return result
     drivers = build_drivers(scenario, seed)
     return run_episode(scenario.world, build_controllers(scenario, drivers, seed), drivers, seed, on_step)

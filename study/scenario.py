@@ -23,14 +23,17 @@ from drivermodel.estimation import LearningConfig
 from drivermodel.free_driving import FreeDrivingConfig
 from drivermodel.profile import SHIPPED_PROFILES, ProfileError, load_profile
 from drivermodel.synthetic import DriverConfig
+from sim.sumo_corridor import SumoGlosaConfig
+from sim.sumo_emissions import sumo_available
 from sim.validation import InvalidField, require
 from sim.world import WorldConfig
 from study.configfile import build, check_toml_shape, read_toml
 from study.errors import InputError
 from study.names import NAME_FORM, NAME_PATTERN
 
-CONTROLLER_NAMES = ("glosa",) + MPC_CONTROLLERS + ("none",)
-"""Every controller: ``none`` is driving without advice (:mod:`drivermodel.free_driving`)."""
+CONTROLLER_NAMES = ("glosa",) + MPC_CONTROLLERS + ("none", "sumo-glosa")
+"""Every controller: ``none`` is driving without advice (:mod:`drivermodel.free_driving`);
+``sumo-glosa`` is SUMO's own GLOSA device and drivers on the corridor (:mod:`sim.sumo_corridor`)."""
 SHIPPED_SCENARIOS = ("paper-1", "paper-2")
 
 MAX_DURATION_S = 7200.0
@@ -59,8 +62,10 @@ class ControllerConfig:
     ----------
     name : str
         ``glosa``, one of the MPC family (ideal, passive, smpc, ce, frozen, oracle), or
-        ``none``, the driver's own driving without advice (the control condition).
-        ``ideal`` is passive planning with a driver who makes no error.
+        ``none``, the driver's own driving without advice (the control condition), or
+        ``sumo-glosa``, SUMO's GLOSA device with SUMO's Krauss drivers on the same corridor
+        (a peer; the scenario's driver model does not reach it). ``ideal`` is passive
+        planning with a driver who makes no error.
     profile : str
         The driver model the controller plans with (a profile name or file); empty means
         the scenario driver's own bins and chain.
@@ -75,6 +80,7 @@ class ControllerConfig:
     glosa: GlosaConfig = GlosaConfig()
     mpc: MpcConfig = MpcConfig()
     free_driving: FreeDrivingConfig = FreeDrivingConfig()
+    sumo_glosa: SumoGlosaConfig = SumoGlosaConfig()
 
     def __post_init__(self):
         require(self.name in CONTROLLER_NAMES, "name", "one of " + ", ".join(CONTROLLER_NAMES), self.name)
@@ -314,6 +320,9 @@ def checked(scenario: Scenario, source: str = "") -> Scenario:
     except ProfileError as exc:
         raise InputError(f"driver.profile: {exc}") from None
     controller_model(scenario)
+    if scenario.controller.name == "sumo-glosa" and not sumo_available():
+        raise InputError("controller sumo-glosa: SUMO runs it, and SUMO is not installed: "
+                         "pip install 'driverloop[sumo]'")
     try:
         scenario.world.scoring.check()
     except InvalidField as exc:
