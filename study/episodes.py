@@ -20,15 +20,19 @@ TREE_STREAM = 3
 """Stream identifier of the SMPC's tree sampling in the episode seed (lights 1, drivers 2)."""
 
 
-def build_controllers(scenario: Scenario, drivers: list, seed: int) -> list:
-    """One controller per vehicle, leader first, as the scenario names."""
+def build_controllers(scenario: Scenario, drivers: list, seed: int, model: tuple | None = None) -> list:
+    """One controller per vehicle, leader first, as the scenario names.
+
+    ``model`` is the (bins, chain) the MPC plans with, when the caller has read it already
+    (a running session); otherwise it is read here (:func:`study.scenario.controller_model`).
+    """
     world, cfg = scenario.world, scenario.controller
     if cfg.name == "none":
         return [FreeDriver(world.vehicle, cfg.free_driving) for _ in drivers]
     glosa = [GlosaController(world.vehicle, cfg.glosa, cfg.target) for _ in drivers]
     if cfg.name == "glosa":
         return glosa
-    bins, chain = controller_model(scenario)
+    bins, chain = model if model is not None else controller_model(scenario)
     learning = cfg.learning
     return [
         MpcController(cfg.name, world.vehicle, world.fuel, cfg.mpc, cfg.target,

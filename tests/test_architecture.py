@@ -18,7 +18,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["sim", "drivermodel", "assist", "study"]
-CHECKED = [*ORDER, "bench", "tests"]
+SCRIPTS = ("bench", "bad_inputs")
+"""The folders of scripts, whose modules import each other by bare name: the benchmarks and the bad-input corpus."""
+CHECKED = [*ORDER, *SCRIPTS, "tests"]
 """The folders whose modules are held to the size cap and the cycle check."""
 MAX_LINES = 600
 RECORDING_MAY_IMPORT = ("sim", "drivermodel", "driverloop_data", "study.recording")
@@ -30,9 +32,9 @@ HEAVY = ("casadi", "pygame")
 
 
 def module_name(path: Path) -> str:
-    """``study/cli/__init__.py`` is ``study.cli``; bench's modules are imported by bare name."""
+    """``study/cli/__init__.py`` is ``study.cli``; the scripts' modules are imported by bare name."""
     parts = list(path.relative_to(ROOT).with_suffix("").parts)
-    if parts[0] == "bench":
+    if parts[0] in SCRIPTS:
         parts = parts[1:]
     if parts[-1] == "__init__":
         parts = parts[:-1]
@@ -91,6 +93,13 @@ def test_a_room_of_study_never_imports_the_rooms_beside_it(room, never):
     for name, imported in imported_by(room).items():
         crossing = {i for i in imported if any(within(i, other) for other in never)}
         assert not crossing, f"{name} imports {sorted(crossing)}"
+
+
+def test_the_benchmarks_and_the_bad_input_corpus_import_nothing_of_each_other():
+    scripts = {folder: {module_name(p) for p in (ROOT / folder).glob("*.py")} for folder in SCRIPTS}
+    for folder, others in (("bench", scripts["bad_inputs"]), ("bad_inputs", scripts["bench"])):
+        for path in (ROOT / folder).glob("*.py"):
+            assert not imports_of(path) & others, f"{folder}/{path.name} imports {sorted(imports_of(path) & others)}"
 
 
 def test_the_command_line_is_imported_by_nothing_but_the_entry_point_and_tests():

@@ -1,6 +1,7 @@
 """The gate's two counts: held-out prediction, and the closed-loop fuel each model predicts."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from drivermodel.bins import ErrorBins
 from drivermodel.human import HumanDriver
 from drivermodel.personal import PERSONAL, POPULATION, PersonalDriverModel, PlanningModel
-from drivermodel.profile import load_profile
+from drivermodel.profile import load_profile, save_profile
 from drivermodel.response import ResponseModel
 from drivermodel.synthetic import PAPER_BINS_SCENARIO_1, PAPER_TRANSITION
 from drivermodel.twin import MarkerTracker
@@ -16,9 +17,9 @@ from sim.fuel import fuel_rate_mlps, miles_per_gallon
 from sim.messages import Advice, Plan
 from sim.vehicle import resistance_mps2
 from study.lab.fuel_count import CountSetting, FuelCount, count_fuel, modelled_mpg
-from study.lab.planner import PlannerSpec
+from study.lab.planner import PlannerSpec, set_up_planning
 from study.lab.protocol import load_protocol
-from study.scenario import load_scenario, with_overrides
+from study.scenario import load_scenario, shipped_scenario_path, with_overrides
 from tests.checks import piecewise_constant_advice
 from tests.test_personal_driver_model import LAB_LIKE, STEP_S, drive
 
@@ -66,7 +67,7 @@ def setting():
     protocol = load_protocol(None)
     spec = PlannerSpec("paper-1", "personalised", protocol.population_profile, 1, protocol.planner_settings,
                        driver_response=True)
-    return CountSetting(spec, with_overrides(load_scenario("paper-1"), vehicles=1), 40.0, "followable", 2.0, 20.0)
+    return CountSetting(set_up_planning(spec), with_overrides(load_scenario("paper-1"), vehicles=1), 40.0, "followable", 2.0, 20.0)
 
 
 class HoldingSpeed:
@@ -88,7 +89,7 @@ class HoldingSpeed:
 def test_a_noiseless_tracker_of_a_plan_that_holds_the_speed_makes_the_cruises_mpg(setting):
     scenario = load_scenario("paper-1")
     vehicle, fuel, v = scenario.world.vehicle, scenario.world.fuel, scenario.world.fleet.initial_speed_mps
-    alone = CountSetting(setting.spec, setting.lead_scenario, 0.0, "followable", 2.0, 20.0)
+    alone = CountSetting(setting.planning, setting.lead_scenario, 0.0, "followable", 2.0, 20.0)
     mpg = modelled_mpg(alone, HoldingSpeed(vehicle), MarkerTracker(tracking(), 2.0, SAMPLE_S,
                                                                     np.random.default_rng(0)))
     cruise = miles_per_gallon(v * 20.0, fuel_rate_mlps(v, float(resistance_mps2(v, vehicle)), vehicle, fuel) * 20.0)
@@ -107,6 +108,22 @@ def test_the_fuel_count_drives_both_models_on_common_noise_and_is_reproducible(s
     other = count_fuel(setting, model, ResponseModel(0.5, 0.2, 1.0, 0, 0, 0, 100, STEP_S),
                        tracking(noise_mps2=0.3, noise_pole=0.9))
     assert other.population_mpg == count.population_mpg and other.personal_mpg != count.personal_mpg
+
+
+def test_the_fuel_count_reads_no_file_once_its_planner_is_set_up(tmp_path, setting):
+    protocol = load_protocol(None)
+    scenario, profile = tmp_path / "road.toml", tmp_path / "population.json"
+    scenario.write_text(shipped_scenario_path("paper-1").read_text())
+    save_profile(load_profile(protocol.population_profile), profile)
+    planning = set_up_planning(PlannerSpec(str(scenario), "personalised", str(profile), 1, protocol.planner_settings,
+                                           driver_response=True))
+    scenario.unlink()
+    profile.unlink()
+    population = load_profile(protocol.population_profile)
+    model = PlanningModel(population.bins, population.chain.transition, None, None)
+    late, tracker = ResponseModel(1.0, 0.5, 1.0, 0, 0, 0, 100, STEP_S), tracking(noise_mps2=0.3, noise_pole=0.9)
+    count = count_fuel(replace(setting, planning=planning), model, late, tracker)
+    assert count.personal_mpg and count == count_fuel(setting, model, late, tracker)  # the files' own numbers
 
 
 def practised(seed: int = 1) -> PersonalDriverModel:

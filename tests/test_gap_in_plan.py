@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from sim.messages import Observation, V2VMessage
-from study.lab.planner import PlannerSpec, build_controller
+from study.lab.planner import PlannerSpec, build_controller, set_up_planning
 
 LEAD_AHEAD_M, LEAD_SPEED_MPS, OWN_SPEED_MPS = 30.0, 8.0, 15.0
 TIME_GAP_S, MARGIN_M = 1.4, 4.0
@@ -20,7 +20,7 @@ TIME_GAP_S, MARGIN_M = 1.4, 4.0
 
 def planned_gaps(settings: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     """The bumper-to-bumper gaps and speeds of the plan of a passive lab controller behind the hand-made lead."""
-    controller = build_controller(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, settings))
+    controller = build_controller(set_up_planning(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, settings)))
     length = controller.vehicle.length_m
     lead = V2VMessage(0, 0.0, 500.0 + LEAD_AHEAD_M + length, LEAD_SPEED_MPS)
     observation = Observation(vehicle=1, step=0, time_s=0.0, step_s=controller.step_s, position_m=500.0,
@@ -45,8 +45,8 @@ def test_without_the_time_gap_the_paper_plan_closes_in_on_the_lead():
 def test_a_time_gap_below_zero_or_not_a_number_is_refused(value):
     from study.errors import InputError
     with pytest.raises(InputError, match="time_gap_s"):
-        build_controller(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1,
-                                     (f"controller.mpc.weights.time_gap_s={value}",)))
+        build_controller(set_up_planning(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1,
+                                     (f"controller.mpc.weights.time_gap_s={value}",))))
 
 
 STOPPED_AHEAD_M, REACTION_S, DECEL, MARGIN_STOP_M = 85.0, 1.0, 2.0, 3.0
@@ -55,7 +55,7 @@ STOPPED_AHEAD_M, REACTION_S, DECEL, MARGIN_STOP_M = 85.0, 1.0, 2.0, 3.0
 def stopping_room(settings: tuple[str, ...]) -> np.ndarray:
     """Per planned state behind a car standing 85 m ahead (ours at 15 m/s): the room left once the car
     has stopped after a 1 s reaction at 2 m/s^2 (Gipps' rule, computed here from the plan's states)."""
-    controller = build_controller(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, settings))
+    controller = build_controller(set_up_planning(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, settings)))
     length, dt = controller.vehicle.length_m, controller.step_s
     lead = V2VMessage(0, 0.0, 500.0 + STOPPED_AHEAD_M + length, 0.0)
     observation = Observation(vehicle=1, step=0, time_s=0.0, step_s=dt, position_m=500.0,

@@ -1,6 +1,8 @@
 """A lab session's input checked at the edge, before anything is recorded: participant ids,
 flags, the whole protocol, the planner's conditions and failures, and pedal calibration."""
 
+from dataclasses import replace
+
 import numpy as np
 import pygame
 import pytest
@@ -9,7 +11,8 @@ from drivermodel.synthetic import PAPER_TRANSITION
 from sim.messages import Observation
 from study.cli import calibrate, main
 from study.lab.calibration import CalibrationError, calibrate_from_samples
-from study.lab.planner import InlinePlanner, PlannerError, PlannerProcess, PlannerSpec, build_controller
+from study.lab.planner import (InlinePlanner, PlannerError, PlannerProcess, PlannerSpec, build_controller,
+                               set_up_planning)
 from study.lab.protocol import load_protocol
 
 NO_ADVICE = ('counterbalance = "fixed"\nlead_vehicle_gap_m = 0.0\n'
@@ -112,11 +115,16 @@ def test_the_whole_protocol_is_checked_before_anything_is_recorded(tmp_path, cap
 
 def test_the_paper_smpc_condition_plans_with_the_papers_chain_whatever_the_population_profile():
     settings = load_protocol("default").planner_settings
-    paper = build_controller(PlannerSpec("paper-1", "paper-smpc", "over-correcting", 1, settings))
+    paper = build_controller(set_up_planning(PlannerSpec("paper-1", "paper-smpc", "over-correcting", 1, settings)))
     np.testing.assert_array_equal(paper.error_model.chain.transition, np.array(PAPER_TRANSITION))
-    personal = build_controller(PlannerSpec("paper-1", "personalised", "over-correcting", 1, settings))
+    personal = build_controller(set_up_planning(PlannerSpec("paper-1", "personalised", "over-correcting", 1, settings)))
     over_correcting_first_row = [0.02, 0.05, 0.18, 0.4, 0.35]  # data/profiles/over-correcting.json
     np.testing.assert_allclose(personal.error_model.chain.transition[0], over_correcting_first_row)
+
+
+def broken_planning():
+    """A planner set up with a driver model that is none: building its controller fails inside the planner."""
+    return replace(set_up_planning(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1)), model=(None, None))
 
 
 def test_an_error_inside_the_planner_process_is_raised_in_the_session_as_a_planner_error():
@@ -124,8 +132,8 @@ def test_an_error_inside_the_planner_process_is_raised_in_the_session_as_a_plann
     try:
         observation = Observation(vehicle=1, step=0, time_s=0.0, step_s=0.5, position_m=0.0, speed_mps=10.0,
                                   spat=None, predecessor=None, last_error_mps2=None)
-        with pytest.raises(PlannerError, match="no-such-scenario"):
-            planner.configure(PlannerSpec("no-such-scenario", "passive", "paper-scenario-1", 1), observation, 60.0)
+        with pytest.raises(PlannerError, match="the planner failed: .*Error"):
+            planner.configure(broken_planning(), observation, 60.0)
         assert planner._process.is_alive()  # it reported the failure and waits for the next block
     finally:
         planner.close()
@@ -135,16 +143,15 @@ def test_an_error_inside_the_planner_process_is_raised_in_the_session_as_a_plann
 def test_the_inline_planner_reports_a_failure_as_the_planner_process_does():
     observation = Observation(vehicle=1, step=0, time_s=0.0, step_s=0.5, position_m=0.0, speed_mps=10.0,
                               spat=None, predecessor=None, last_error_mps2=None)
-    spec = PlannerSpec("no-such-scenario", "passive", "paper-scenario-1", 1)
     messages = []
     for planner in (PlannerProcess(), InlinePlanner()):
         try:
             with pytest.raises(PlannerError) as raised:
-                planner.configure(spec, observation, 60.0)
+                planner.configure(broken_planning(), observation, 60.0)
             messages.append(str(raised.value))
         finally:
             planner.close()
-    assert messages[0] == messages[1] and "no-such-scenario" in messages[0]
+    assert messages[0] == messages[1] and messages[0].startswith("the planner failed: ")
 
 
 STILL = np.zeros((30, 3))

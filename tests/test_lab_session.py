@@ -22,6 +22,7 @@ from drivermodel.personal import PersonalDriverModel
 from drivermodel.profile import load_profile
 from study.cli import main
 from study.lab import session as lab_session
+from study.lab.block_setup import set_up_block
 from study.lab.hud import Hud
 from study.lab.inputs import Pedals
 from study.lab.live import BlockDrive, LiveSettings
@@ -30,7 +31,6 @@ from study.recording.bids import STEP_LOG, RunName
 from study.recording.columns import BEH_COLUMNS, FRAME_COLUMNS
 from study.recording.protocol import Block
 from study.recording.recorder import RunRecorder
-from study.scenario import load_scenario, with_overrides
 
 SIDECAR_FIELDS = ("participant", "session", "run", "block", "condition", "group", "protocol", "seed", "scenario",
                   "software_version", "input", "profile_before", "profile_after", "dropped_frames", "late_solves",
@@ -183,14 +183,13 @@ class UnpluggedSource:
 
 def test_losing_the_device_pauses_the_block_and_its_return_resumes_it(tmp_path, monkeypatch):
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    scenario = with_overrides(load_scenario("paper-1"), vehicles=1)
     block = Block(name="unplugged", condition="none", duration_s=3.0)
     recorder = RunRecorder(tmp_path, "P9", 1, 1, {})
     hud = Hud((640, 360))
     population = load_profile("paper-scenario-1")
     learner = PersonalDriverModel(population.bins, population.chain.transition)
-    drive = BlockDrive(block, scenario, UnpluggedSource(), hud, recorder, learner, LiveSettings(realtime=False),
-                       lead_gap_m=0.0)
+    drive = BlockDrive(block, set_up_block(block, "paper-scenario-1", ()), UnpluggedSource(), hud, recorder, learner,
+                       LiveSettings(realtime=False), lead_gap_m=0.0)
     result = drive.run(lambda: False)
     recorder.close(result.status)
     pygame.quit()

@@ -11,7 +11,7 @@ from assist.solvers import make_solver
 from sim.messages import DriverResponse, Observation, V2VMessage
 from sim.params import FuelParams, VehicleParams
 from sim.vehicle import resistance_mps2
-from study.lab.planner import PlannerSpec, build_controller
+from study.lab.planner import PlannerSpec, build_controller, set_up_planning
 
 VEHICLE, FUEL, HORIZON, STEP_S = VehicleParams(), FuelParams(), 10, 0.5
 LAB = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
@@ -82,7 +82,7 @@ def test_the_marker_problem_refuses_committed_commands_it_was_not_built_for():
 @settings(max_examples=50, deadline=None)
 @given(marker=st.floats(0.0, 25.0), speed=st.floats(0.0, 25.0))
 def test_the_command_of_a_marker_and_the_marker_of_that_command_agree(marker, speed):
-    controller = build_controller(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, LAB))
+    controller = build_controller(set_up_planning(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, LAB)))
     assert controller.marker_for(controller.command_for(marker, speed), speed) == pytest.approx(marker, abs=1e-9)
 
 
@@ -93,7 +93,7 @@ def observation(speed_mps: float, lead: V2VMessage | None = None, response=None)
 
 @pytest.mark.parametrize("condition", ["passive", "paper-smpc"])
 def test_a_planned_advice_draws_the_plans_markers_and_advises_the_command_of_the_first(condition):
-    controller = build_controller(PlannerSpec("paper-1", condition, "paper-scenario-1", 1, LAB))
+    controller = build_controller(set_up_planning(PlannerSpec("paper-1", condition, "paper-scenario-1", 1, LAB)))
     advice = controller.advise(observation(12.0))
     markers = advice.plan.advised_speeds_mps
     assert markers.size == advice.plan.times_s.size and np.all((0 <= markers) & (markers <= VEHICLE.v_max_mps))
@@ -102,7 +102,7 @@ def test_a_planned_advice_draws_the_plans_markers_and_advises_the_command_of_the
 
 
 def test_a_delayed_participants_plan_commits_the_commands_already_given():
-    controller = build_controller(PlannerSpec("paper-1", "personalised", "paper-scenario-1", 1, LAB))
+    controller = build_controller(set_up_planning(PlannerSpec("paper-1", "personalised", "paper-scenario-1", 1, LAB)))
     late = DriverResponse(1, 0.5, 1.0, 0.0)
     first = controller.advise(observation(12.0, response=late))
     second = controller.advise(observation(12.0, response=late))
@@ -111,7 +111,7 @@ def test_a_delayed_participants_plan_commits_the_commands_already_given():
 
 @pytest.mark.parametrize("ahead_m", [40.0, 45.0, 60.0])
 def test_behind_a_stopped_car_the_planned_advice_keeps_within_the_safe_speeds_cap(ahead_m):
-    controller = build_controller(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, LAB))
+    controller = build_controller(set_up_planning(PlannerSpec("paper-1", "passive", "paper-scenario-1", 1, LAB)))
     stopped = V2VMessage(0, 0.0, 500.0 + ahead_m + VEHICLE.length_m, 0.0)
     advice = controller.advise(observation(12.0, lead=stopped))
     cap = controller.fallback.following_cap_mps2(observation(12.0, lead=stopped), safe_only=True)

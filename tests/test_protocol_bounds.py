@@ -119,3 +119,11 @@ def test_an_integer_field_takes_any_64_bit_integer_and_refuses_the_rest_in_one_l
         assert abs(value) > MAX_INTEGER or not 0 <= value <= 2 ** 32 - 1
         return
     assert block.seed == value
+
+
+def test_every_key_of_a_shipped_protocol_says_what_it_does_in_one_line():
+    for path in (Path(__file__).parents[1] / "data" / "protocols").glob("*.toml"):
+        lines = path.read_text().splitlines()
+        first_key = next(i for i, line in enumerate(lines) if "=" in line and not line.lstrip().startswith("#"))
+        for number, line in enumerate(lines[first_key:], start=first_key + 1):
+            assert not line.lstrip().startswith("#"), f"{path.name}:{number}: a comment of its own line: {line!r}"

@@ -20,7 +20,6 @@ person's own model has to win.
 """
 
 from dataclasses import dataclass, replace
-from functools import cached_property
 
 import numpy as np
 
@@ -35,7 +34,7 @@ from sim.messages import Advice, Observation
 from sim.vehicle import clip_control, resistance_mps2, step as vehicle_step
 from study.lab.advice_shown import AdviceShown
 from study.lab.lead import LeadCar
-from study.lab.planner import DriverModelInUse, PlannerSpec, build_controller, planner_scenario
+from study.lab.planner import DriverModelInUse, PlanningSetup, build_controller
 
 TWIN_SEEDS = 2
 """Noise paths the modelled participant drives under each model (common to both)."""
@@ -145,8 +144,9 @@ class CountSetting:
 
     Attributes
     ----------
-    spec : PlannerSpec
-        The block's planner (condition ``personalised``): its scenario, lights (seed) and settings.
+    planning : PlanningSetup
+        The block's planner (condition ``personalised``), as the session read it: its
+        scenario, driver model and lights (seed).
     lead_scenario : Scenario
         The block's scenario, whose GLOSA drives the simulated car ahead (as in the block).
     lead_gap_m : float
@@ -166,7 +166,7 @@ class CountSetting:
         How the car ahead drives (``glosa`` or ``none``), as in the block.
     """
 
-    spec: PlannerSpec
+    planning: PlanningSetup
     lead_scenario: object
     lead_gap_m: float
     advice: str
@@ -176,10 +176,10 @@ class CountSetting:
     marker_share: float = 1.0
     lead_driving: str = "glosa"
 
-    @cached_property
+    @property
     def world(self):
-        """The planner's world: its vehicle, fuel, road and step (read once)."""
-        return planner_scenario(self.spec).world
+        """The planner's world: its vehicle, fuel, road and step."""
+        return self.planning.scenario.world
 
     @property
     def steps(self) -> int:
@@ -211,13 +211,13 @@ def count_fuel(setting: CountSetting, model: PlanningModel, response: ResponseMo
     personal, population = [], []
     for seed in seeds:
         for planned, out in ((True, personal), (False, population)):
-            controller = build_controller(setting.spec)
+            controller = build_controller(setting.planning)
             if planned:
                 DriverModelInUse(controller).use(model)
                 controller = PlanningThroughResponse(controller, response)
             else:
                 controller = PlanningAsConfigured(controller)
-            rng = np.random.default_rng([setting.spec.seed, TWIN_STREAM, seed])
+            rng = np.random.default_rng([setting.planning.seed, TWIN_STREAM, seed])
             out.append(modelled_mpg(setting, controller, MarkerTracker(tracking, setting.preview_s, SAMPLE_S, rng)))
     return FuelCount(duration_s, seeds, tuple(personal), tuple(population))
 
@@ -232,7 +232,7 @@ def modelled_mpg(setting: CountSetting, controller, tracker: MarkerTracker) -> f
     h = dt / samples
     s, v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
     start, fuel_ml, applied = s, 0.0, None
-    road = Road(world.road, setting.spec.seed, s + 40.0 * setting.duration_s + 2e3)
+    road = Road(world.road, setting.planning.seed, s + 40.0 * setting.duration_s + 2e3)
     shown = AdviceShown(setting.advice, setting.preview_s, vp, dt, share=setting.marker_share)
     lead = LeadCar(setting.lead_scenario, s, v, setting.lead_gap_m, setting.lead_driving) \
         if setting.lead_gap_m > 0 else None

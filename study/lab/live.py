@@ -40,16 +40,16 @@ from sim.messages import Advice, Observation
 from sim.metrics import count_collisions
 from sim.vehicle import clip_control, step as vehicle_step
 from study.lab.advice_shown import AdviceShown
+from study.lab.block_setup import BlockSetup
 from study.lab.fuel_count import CountSetting, count_fuel
 from study.lab.hud import Hud, HudState
 from study.lab.identification import TrackingLog
 from study.lab.inputs import FrameInput, InputSource, applied_control
 from study.lab.lead import LeadCar
 from study.lab.learning import BlockLearning
-from study.lab.planner import InlinePlanner, PlannerProcess, PlannerSpec
+from study.lab.planner import InlinePlanner, PlannerProcess, PlanningSetup
 from study.recording.protocol import Block
 from study.recording.recorder import RunRecorder
-from study.scenario import load_scenario
 
 
 @dataclass(frozen=True)
@@ -200,8 +200,8 @@ class BlockDrive:
     Parameters
     ----------
     block : Block
-    scenario : Scenario
-        The block's road, lights and vehicle.
+    setup : BlockSetup
+        The block's road, lights and vehicle, its target and its planner, read at the session's start.
     source : InputSource
     hud : Hud
     recorder : RunRecorder
@@ -219,9 +219,10 @@ class BlockDrive:
         too, without an excitation, for the gate's fuel count (docs/design.md §11.9).
     """
 
-    def __init__(self, block: Block, scenario, source: InputSource, hud: Hud, recorder: RunRecorder, learner,
+    def __init__(self, block: Block, setup: BlockSetup, source: InputSource, hud: Hud, recorder: RunRecorder, learner,
                  settings: LiveSettings, lead_gap_m: float, practice: bool = False):
-        self.block, self.scenario, self.source, self.hud, self.recorder = block, scenario, source, hud, recorder
+        self.block, self.setup, self.source, self.hud, self.recorder = block, setup, source, hud, recorder
+        self.scenario = scenario = setup.scenario
         self.settings, self.lead_gap_m = settings, lead_gap_m
         self.learning = BlockLearning(learner, recorder, block.condition == "personalised")
         world = scenario.world
@@ -230,7 +231,7 @@ class BlockDrive:
         self.frames_per_step = int(round(self.step_s / self.frame_s))
         self.road = Road(world.road, block.seed, world.fleet.initial_positions_m[0] + 40.0 * block.duration_s + 2e3)
         # the target the plan works towards, recorded with each step: the planner's settings' (§3.4)
-        self.target_config: TargetSpeedConfig = load_scenario(block.scenario, settings.plan_settings).controller.target
+        self.target_config: TargetSpeedConfig = setup.target
         self.s, self.v = world.fleet.initial_positions_m[0], world.fleet.initial_speed_mps
         self.lead = LeadCar(scenario, self.s, self.v, lead_gap_m, settings.lead_driving) if lead_gap_m > 0 else None
         self.advising = block.condition != "none"
@@ -253,18 +254,17 @@ class BlockDrive:
             return
         self.planner = planner
         personalising = self.learning.personalised and self.learning.learner.personal
-        spec = PlannerSpec(self.block.scenario, self.block.condition, self.settings.population_profile,
-                           self.block.seed, self.settings.plan_settings, driver_response=personalising)
+        planning = self.setup.planning_with(driver_response=personalising)
         if personalising and self.settings.fuel_count_s > 0:
-            self._count_fuel(spec)
+            self._count_fuel(planning)
         model, response, _ = self.learning.request()
-        planner.configure(spec, self._observation(0, 0.0, self.s, self.v, None, response), model=model,
+        planner.configure(planning, self._observation(0, 0.0, self.s, self.v, None, response), model=model,
                           warm=self.settings.warm_up)
 
-    def _count_fuel(self, spec: PlannerSpec) -> None:
+    def _count_fuel(self, planning: PlanningSetup) -> None:
         """The gate's fuel count for this block (:mod:`study.lab.fuel_count`), told to the learner and recorded."""
         learner = self.learning.learner
-        setting = CountSetting(spec, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
+        setting = CountSetting(planning, self.scenario, self.lead_gap_m, self.settings.advice, self.settings.preview_s,
                                min(self.settings.fuel_count_s, self.block.duration_s), self.settings.look_past_s,
                                self.settings.marker_share, self.settings.lead_driving)
         count = count_fuel(setting, learner.personal_model(), learner.planned_response, learner.tracking_model)

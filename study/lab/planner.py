@@ -28,7 +28,7 @@ from drivermodel.synthetic import PerfectDriver
 from sim.messages import Advice, Observation
 from study.episodes import build_controllers
 from study.errors import InputError, interrupts_kept_from_children
-from study.scenario import load_scenario, with_overrides
+from study.scenario import Scenario, controller_model, load_scenario, with_overrides
 
 CONTROLLER_OF = {"passive": "passive", "personalised": "smpc", "paper-smpc": "smpc"}
 PAPER_PROFILES = ("paper-scenario-1", "paper-scenario-2")
@@ -110,9 +110,39 @@ def planner_scenario(spec: PlannerSpec):
     return with_overrides(scenario, controller=CONTROLLER_OF[spec.condition], vehicles=1)
 
 
-def build_controller(spec: PlannerSpec):
+@dataclass(frozen=True)
+class PlanningSetup:
+    """A condition's planner as read once, before the session's first block: the
+    one-vehicle scenario it plans with and the driver model of its profile. Building a
+    controller from it reads no file (a running session reads none).
+
+    Attributes
+    ----------
+    scenario : Scenario
+        :func:`planner_scenario` of the spec.
+    model : tuple
+        The (bins, chain) of its profile (:func:`study.scenario.controller_model`).
+    seed : int
+        Seeds the SMPC's tree sampling (the block's).
+    driver_response : bool
+        As :class:`PlannerSpec`'s.
+    """
+
+    scenario: Scenario
+    model: tuple
+    seed: int
+    driver_response: bool = False
+
+
+def set_up_planning(spec: PlannerSpec) -> PlanningSetup:
+    """Read a condition's planner: its scenario and profile (raises InputError)."""
+    scenario = planner_scenario(spec)
+    return PlanningSetup(scenario, controller_model(scenario), spec.seed, spec.driver_response)
+
+
+def build_controller(setup: PlanningSetup):
     """The one-vehicle MPC controller of a lab condition (built inside the planner process)."""
-    return build_controllers(planner_scenario(spec), [PerfectDriver()], spec.seed)[0]
+    return build_controllers(setup.scenario, [PerfectDriver()], setup.seed, setup.model)[0]
 
 
 def warm_up(controller, observation: Observation, with_response: bool = False) -> None:
@@ -179,12 +209,12 @@ class Planning:
     def __init__(self):
         self.controller = self.in_use = None
 
-    def configure(self, spec: PlannerSpec, first: Observation, model, warm: bool) -> None:
+    def configure(self, setup: PlanningSetup, first: Observation, model, warm: bool) -> None:
         if warm:
-            throwaway = build_controller(spec)
+            throwaway = build_controller(setup)
             DriverModelInUse(throwaway).use(model)
-            warm_up(throwaway, first, with_response=spec.driver_response)
-        self.controller = build_controller(spec)  # it has given no advice yet (the warm-up's is not)
+            warm_up(throwaway, first, with_response=setup.driver_response)
+        self.controller = build_controller(setup)  # it has given no advice yet (the warm-up's is not)
         self.in_use = DriverModelInUse(self.controller)
         self.in_use.use(model)
 
@@ -201,7 +231,7 @@ def _failure_line(exc: Exception) -> str:
 
 
 def _serve(connection) -> None:
-    """The planner process: ``("configure", spec, (first, model, warm))`` and
+    """The planner process: ``("configure", setup, (first, model, warm))`` and
     ``("plan", observation, model)`` messages, answered as :class:`Planning` does.
 
     Ctrl-C is the session's to handle, so it is ignored here; a failure is sent back as
@@ -249,26 +279,26 @@ class PlannerProcess:
     def pid(self) -> int:
         return self._process.pid
 
-    def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0, model=None,
+    def configure(self, setup: PlanningSetup, first: Observation, timeout_s: float = 600.0, model=None,
                   warm: bool = True) -> None:
         """Build the block's controller (and its problems, from ``first``) and wait until it is ready.
 
         Parameters
         ----------
-        spec : PlannerSpec
+        setup : PlanningSetup
         first : Observation
             The block's first state, for the warm-up solve.
         timeout_s : float
         model : PlanningModel or None
             The driver model to plan with from the start (the participant's bins, chain
-            and response); ``None``: the spec's.
+            and response); ``None``: the setup's.
         warm : bool
             Build every problem the block may need before it starts, so that no solve of a
             real-time session waits for one to be built (:func:`warm_up`). A session with
             no deadline (headless, not paced in real time: it waits for every solve) skips
             it: its problems are built as they are first needed, and the advice is the same.
         """
-        self._connection.send(("configure", spec, (first, model, warm)))
+        self._connection.send(("configure", setup, (first, model, warm)))
         if not self._connection.poll(timeout_s):
             raise PlannerError(f"the planner did not get ready within {timeout_s:g} s")
         if self._receive() != "ready":
@@ -346,10 +376,10 @@ class InlinePlanner:
         self._answer = None
         self.pending, self._asked_step, self.answered_step = False, None, None
 
-    def configure(self, spec: PlannerSpec, first: Observation, timeout_s: float = 600.0, model=None,
+    def configure(self, setup: PlanningSetup, first: Observation, timeout_s: float = 600.0, model=None,
                   warm: bool = True) -> None:
         """As :meth:`PlannerProcess.configure` (``timeout_s`` is not needed: it returns when built)."""
-        self._call(self._planning.configure, spec, first, model, warm)
+        self._call(self._planning.configure, setup, first, model, warm)
         self.pending = False
 
     def submit(self, observation: Observation, model=None) -> None:

@@ -30,6 +30,7 @@ from drivermodel.profile import ProfileError, load_profile, save_profile
 from drivermodel.synthetic import MarkovDriver
 from sim import software_version
 from study.errors import InputError, Terminated, shown
+from study.lab.block_setup import set_up_block
 from study.lab.calibration import load_calibrations
 from study.lab.hud import Hud
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE, JoystickInput, KeyboardInput, SyntheticInput
@@ -40,7 +41,6 @@ from study.recording.bids import check_run_folder, profile_stem, session_folder
 from study.recording.dataset import record_participant
 from study.recording.protocol import Protocol, participant_number
 from study.recording.recorder import open_next_run
-from study.scenario import load_scenario, with_overrides
 
 SCALED_PARTICIPANTS = ("keyboard", "pedal")
 """Synthetic participants whose errors ``--error-scale`` can enlarge (docs/design.md §12.5)."""
@@ -153,8 +153,10 @@ def run_session(options: SessionOptions) -> SessionResult:
     if options.duration_s is not None:
         blocks = [replace(b, duration_s=options.duration_s) for b in blocks]
     population = _profile(protocol.population_profile)
+    # every file the session needs is read here, before it starts: none inside it (study.lab.block_setup)
+    setups = [set_up_block(block, protocol.population_profile, options.live.plan_settings) for block in blocks]
     learner = PersonalDriverModel(population.bins, population.chain.transition, protocol.prior_strength,
-                                  load_scenario(protocol.practice.scenario).world.step_s,
+                                  setups[0].scenario.world.step_s,
                                   personal=options.live.advice != "legacy",
                                   population_name=population.driver_id)
     folder = check_run_folder(options.out, options.participant, options.session)
@@ -165,9 +167,8 @@ def run_session(options: SessionOptions) -> SessionResult:
     stop = {"now": False}
     results, fitted, ended_early, open_run, drive = [], [], None, None, None
     try:
-        for index, block in enumerate(blocks):
-            scenario = with_overrides(load_scenario(block.scenario), vehicles=1)
-            source = make_source(options, block, scenario, number)
+        for index, (block, setup) in enumerate(zip(blocks, setups)):
+            source = make_source(options, block, setup.scenario, number)
             learner.end_run()  # transitions are counted within a block, never across its start
             drive = None
             # after every run of the session (older layout's included), and after a session recording beside it
@@ -183,7 +184,7 @@ def run_session(options: SessionOptions) -> SessionResult:
                 "preview_s": options.live.preview_s if options.live.advice != "legacy" else None,
                 "profile_before": _profile_state(learner),
                 **({"error_scale": _error_scale(options, block)} if options.error_scale else {})})
-            drive = BlockDrive(block, scenario, source, hud, recorder, learner, options.live,
+            drive = BlockDrive(block, setup, source, hud, recorder, learner, options.live,
                                protocol.lead_vehicle_gap_m, practice=index == 0)
             _show(hud, options, block.name, [block.instructions or "Follow the advice.", "Preparing the advice..."],
                   "", f"{block.name}_instructions")

@@ -3,12 +3,12 @@
 ``flags`` are flag values out of range or naming nothing (zero workers, a scheduler that is
 not an address, bins that are not bins, a root outside the profile, devices that do not exist);
 ``flag-syntax`` are what argparse itself refuses (a word for a number, an unknown flag, a
-missing required one). Each builder returns :class:`bad_input_kit.Case` objects.
+missing required one). Each builder returns :class:`kit.Case` objects.
 """
 
 import json
 
-from bad_input_kit import BINS, FOLDER, REPRO, Case, errors_tsv, grid, merged, profile_doc
+from kit import BINS, FOLDER, REPRO, Case, errors_tsv, grid, merged, profile_doc
 
 
 def flags() -> list[Case]:

@@ -4,12 +4,12 @@
 empty or over-long paths) for every command that writes; ``participant`` are participant ids
 that are not ids (paths, control characters, digits of other scripts); ``names`` are labels,
 variant, driver, scenario and block names that would become paths or inject TOML. Each builder
-returns :class:`bad_input_kit.Case` objects.
+returns :class:`kit.Case` objects.
 """
 
 import json
 
-from bad_input_kit import (FIT, FOLDER, REPRO, SCENARIO, SESSION, SIM, SWEEP, TAKEN, Case, errors_tsv, grid, merged,
+from kit import (FIT, FOLDER, REPRO, SCENARIO, SESSION, SIM, SWEEP, TAKEN, Case, errors_tsv, grid, merged,
                            profile_doc, protocol, scenario, toml_document)
 
 

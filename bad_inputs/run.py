@@ -1,6 +1,6 @@
 """Bad inputs against the command line: the share that gets exit 2, one named line, no traceback.
 
-Run: python bench/bad_inputs.py [--only CLASS[,CLASS]] [--jobs 2] [--timeout 30] [--json] [--save FILE]
+Run: python bad_inputs/run.py [--only CLASS[,CLASS]] [--jobs 2] [--timeout 30] [--json] [--save FILE]
                                [--failed FILE] [--list]
 
 Builds a corpus of bad inputs (over 400) for every command, across the classes of bad
@@ -47,16 +47,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import bad_input_analysis
-import bad_input_cohort
-import bad_input_edges
-import bad_input_files
-import bad_input_flags
-import bad_input_holds
-import bad_input_places
-import bad_input_reruns
-import bad_input_values
-from bad_input_kit import FOLDER, ROOT, Case, grid
+import analysis
+import cohort
+import edges
+import files
+import flags
+import holds
+import places
+import reruns
+import values
+from kit import FOLDER, ROOT, Case, grid
 
 
 def corpus() -> list[Case]:
@@ -71,11 +71,10 @@ def corpus() -> list[Case]:
         ``flag-syntax``, ``analysis``, ``holds``, ``cohort``, ``short-block``, ``scheduler``,
         ``cohort-record``, ``cohort-places``, ``protocol-bounds`` and ``step-flags``, in that order.
     """
-    values, places, files, flags = bad_input_values, bad_input_places, bad_input_files, bad_input_flags
     return (values.sizes() + values.nonsense() + places.output() + files.json_profiles() + files.protocols()
             + places.participants() + places.names() + files.tomls() + files.tables() + flags.flags()
-            + bad_input_reruns.reruns() + flags.flag_syntax() + bad_input_analysis.analysis()
-            + bad_input_holds.holds() + bad_input_cohort.cohort() + bad_input_edges.edges())
+            + reruns.reruns() + flags.flag_syntax() + analysis.analysis()
+            + holds.holds() + cohort.cohort() + edges.edges())
 
 
 FIXTURES = {
@@ -83,7 +82,7 @@ FIXTURES = {
     "reproduce": [("reproduce", "--runs", "1", "--scenarios", "1", "--controllers", "glosa", "--duration", "5",
                    "--workers", "1", "--out", "R")],
     "sweep": [("sweep", "grid.toml", "--workers", "1", "--out", "W")],
-    **bad_input_cohort.FIXTURES,
+    **cohort.FIXTURES,
 }
 
 

@@ -1,7 +1,7 @@
 """Issue 20's class of bad inputs, ``holds``: what the fixes of issue 20 must keep refusing.
 
-A part of the corpus that ``corpus()`` of ``bench/bad_inputs.py`` lists, built with
-:mod:`bad_input_kit` only. Every case is a reproduction of issue 20, turned into a bad
+A part of the corpus that ``corpus()`` of ``bad_inputs/run.py`` lists, built with
+:mod:`kit` only. Every case is a reproduction of issue 20, turned into a bad
 input that must exit 2 with one line and change nothing:
 
 * ``analyze`` of a small valid study (:func:`study_files`) one of whose sidecars holds an
@@ -26,7 +26,7 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
-from bad_input_kit import SESSION, Case, merged, protocol
+from kit import SESSION, Case, merged, protocol
 
 KIND = "holds"
 LAB = "holds-lab"
@@ -171,7 +171,7 @@ def study_files() -> dict:
     Returns
     -------
     dict
-        Relative path -> content, as :class:`bad_input_kit.Case` takes its files.
+        Relative path -> content, as :class:`kit.Case` takes its files.
     """
     return dict(_study())
 

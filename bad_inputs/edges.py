@@ -1,8 +1,8 @@
 """Issue 31's classes of bad input: the edges that came with the cohort, the planned advice
 and the protocol's newest keys.
 
-A part of the corpus that ``corpus()`` of ``bench/bad_inputs.py`` lists, built with
-:mod:`bad_input_kit` only. Its classes: ``short-block`` (blocks shorter than one control
+A part of the corpus that ``corpus()`` of ``bad_inputs/run.py`` lists, built with
+:mod:`kit` only. Its classes: ``short-block`` (blocks shorter than one control
 step), ``scheduler`` (addresses Dask cannot use; a port that sends garbage is
 ``tests/test_scheduler_address.py``'s, as it needs a listener), ``cohort-record`` (a
 tampered ``code/driverloop-cohort.json``), ``cohort-places`` (locks and staging folders
@@ -17,7 +17,7 @@ import json
 import os
 import re
 
-from bad_input_kit import FOLDER, ROOT, Case, protocol, protocol_doc, toml_document
+from kit import FOLDER, ROOT, Case, protocol, protocol_doc, toml_document
 
 COHORT = ("cohort", "--synthetic", "perfect", "--participants", "1", "--duration", "0.5", "--workers", "1")
 SESSION = ("session", "--participant", "P01", "--headless", "--synthetic", "perfect", "--duration", "0.5")

@@ -3,13 +3,13 @@
 A rerun that would mix with what is recorded (another seed, setting or duration, over a
 corrupt episode or ``meta.json``) and a ``driverloop recover`` of a sidecar that is not one
 must be refused, naming what differs, with nothing recorded changed. The builder returns
-:class:`bad_input_kit.Case` objects; the recorded runs are the runner's fixtures.
+:class:`kit.Case` objects; the recorded runs are the runner's fixtures.
 """
 
 import json
 from pathlib import Path
 
-from bad_input_kit import FIT, FOLDER, SIM, Case, deep_list, errors_tsv, grid, profile_doc, run_folder
+from kit import FIT, FOLDER, SIM, Case, deep_list, errors_tsv, grid, profile_doc, run_folder
 
 
 def reruns() -> list[Case]:

@@ -4,10 +4,10 @@
 vehicles, steps of a nanosecond, trees of 5^1e9 paths, 10000 bins); ``nonsense`` are values
 no run can have (negative seeds, a start above the speed limit, zero widths, red phases whose
 minimum is above their maximum, transition rows that do not sum to one), in the flags and in
-the scenario, grid and protocol files. Each builder returns :class:`bad_input_kit.Case` objects.
+the scenario, grid and protocol files. Each builder returns :class:`kit.Case` objects.
 """
 
-from bad_input_kit import FIT, REPRO, SESSION, SIM, SWEEP, Case, errors_tsv, grid, protocol, scenario, sim_file
+from kit import FIT, REPRO, SESSION, SIM, SWEEP, Case, errors_tsv, grid, protocol, scenario, sim_file
 
 
 def sizes() -> list[Case]:

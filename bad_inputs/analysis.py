@@ -1,6 +1,6 @@
 """Issue 12's class of bad inputs, ``analysis``: recordings that ``driverloop analyze``
 refuses, its flags, and ``driverloop session --error-scale`` values (a part of the corpus
-that ``corpus()`` of ``bench/bad_inputs.py`` lists; built with :mod:`bad_input_kit`).
+that ``corpus()`` of ``bad_inputs/run.py`` lists; built with :mod:`kit`).
 
 A valid small recording (three participants, a practice block and the three conditions
 each, with the real columns) is built once; each case breaks one run of it, or a flag.
@@ -15,7 +15,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Callable
 
-from bad_input_kit import (FOLDER, ROOT, SESSION, TAKEN, Case, deep_list, deep_object, errors_tsv, merged, protocol_doc,
+from kit import (FOLDER, ROOT, SESSION, TAKEN, Case, deep_list, deep_object, errors_tsv, merged, protocol_doc,
                            toml_document)
 
 

@@ -1,14 +1,14 @@
 """Issue 18's class of bad inputs, ``cohort``: what ``driverloop cohort`` must refuse.
 
-A part of the corpus that ``corpus()`` of ``bench/bad_inputs.py`` lists, built with
-:mod:`bad_input_kit` only: kinds, counts and numbering out of range, flags that do not
+A part of the corpus that ``corpus()`` of ``bad_inputs/run.py`` lists, built with
+:mod:`kit` only: kinds, counts and numbering out of range, flags that do not
 go together, protocols it cannot run, places it cannot write, and roots it must not mix
 into (another protocol's runs, a session's own participant, a cohort of another
 configuration, a corrupt cohort record). Each must exit 2 with one line naming the flag,
 key or file, and leave the root as it was (the runner compares the whole folder).
 """
 
-from bad_input_kit import FOLDER, Case, protocol
+from kit import FOLDER, Case, protocol
 
 KIND = "cohort"
 COHORT = ("cohort", "--synthetic", "perfect", "--duration", "2", "--workers", "1")
@@ -93,4 +93,4 @@ FIXTURES = {
     "cohort-other-protocol": [("session", "--participant", "P05", "--headless", "--synthetic", "perfect",
                                "--duration", "2", "--protocol", "{bench}/personalisation.toml", "--out", "C")],
 }
-"""The recorded roots the cases rerun into, as ``bench/bad_inputs.py`` builds its fixtures."""
+"""The recorded roots the cases rerun into, as ``bad_inputs/run.py`` builds its fixtures."""

@@ -4,13 +4,13 @@
 for every command that reads one; ``protocol`` are study protocols wrong in one block or
 setting; ``toml`` are scenario, grid and protocol files and ``--set`` values of the wrong type,
 key or syntax; ``tables`` are the error tables ``driverloop fit`` cannot fit. Each builder
-returns :class:`bad_input_kit.Case` objects.
+returns :class:`kit.Case` objects.
 """
 
 import json
 import math
 
-from bad_input_kit import (BINS, FOLDER, REPRO, SESSION, SWEEP, Case, deep_in_field, deep_list, deep_object,
+from kit import (BINS, FOLDER, REPRO, SESSION, SWEEP, Case, deep_in_field, deep_list, deep_object,
                            errors_tsv, grid, long_integer_profile, parquet, profile_doc, profile_with, protocol,
                            protocol_doc, scenario, sim_file, toml_document)
 

@@ -5,9 +5,9 @@ needs in its working folder, and what its one-line message must name), :data:`FO
 :data:`ROOT`, the TOML and JSON document builders (a small valid scenario, protocol, sweep grid
 and driver profile, each with changes merged in; JSON nested deep; error tables; a recorded
 run's files), and the argv pieces the classes share. It imports no other bench module: the
-modules of the classes (``bad_input_values``, ``bad_input_places``, ``bad_input_files``,
-``bad_input_flags``, ``bad_input_reruns``, ``bad_input_analysis``, ``bad_input_holds``) and the runner
-``bench/bad_inputs.py``, which lists them in ``corpus()``, import it.
+modules of the classes (``values``, ``places``, ``files``,
+``flags``, ``reruns``, ``analysis``, ``holds``) and the runner
+``bad_inputs/run.py``, which lists them in ``corpus()``, import it.
 """
 
 import json
