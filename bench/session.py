@@ -2,7 +2,8 @@
 
 Run:
   python bench/session.py personalisation [--driver heavy-footed]        # fast, headless
-  python bench/session.py frames [--duration 600] [--advice A] [--plan-trace S]  # real time, headless
+  python bench/session.py frames [--duration 600] [--advice A] [--plan-trace S] [--view driver|top]  # real time
+  python bench/session.py draw [--frames 600]                            # one frame's drawing, per view
   python bench/session.py population [--participants 12] [--duration S] [--jobs 2] [--kinds keyboard,pedal]
                                      [--keyboard-modes ramp,lever] [--keyboard-readings band,literal]
                                      [--advice legacy,followable,planned] [--json FILE]
@@ -16,12 +17,14 @@ the online estimate Q-hat against the driver's true chain (with the legacy advic
 paper's bins, on which that chain is defined). ``frames`` runs that protocol in real time,
 with the default protocol's planner settings it lacks added (the advice-change and
 time-gap terms), its fuel count (``fuel_count_s``, before the personalised block) and its
-look past the next light (``look_past_s``) and its marker share (``marker_share``), a
-synthetic keyboard participant at the HUD
+look past the next light (``look_past_s``), its marker share (``marker_share``) and its
+view of the road (``view``, or ``--view``), a synthetic keyboard participant at the HUD
 and the followable advice, its block durations scaled to ``--duration`` seconds in all
 (600: as written), and prints the
 frame-interval percentiles, dropped frames and late solves (the target: p99 <= 20 ms,
-no late solve). ``population`` is bench/population.py (docs/design.md §11.6).
+no late solve). ``draw`` times the drawing of one HUD frame in each view (the driver's
+and the top-down, docs/design.md §11.10), in one run. ``population`` is
+bench/population.py (docs/design.md §11.6).
 ``advice-change`` runs followable keyboard (ramp) and pedal participants, and the perfect
 follower, on a copy of the default protocol with ``controller.mpc.weights.advice_change=W``
 added to its planner settings, per weight W (docs/design.md §11.5), and prints the share of
@@ -31,6 +34,7 @@ profile, and its recordings against an earlier commit's (docs/design.md §13.1).
 """
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -123,23 +127,25 @@ def protocol_copy(source: Path, target: Path, extra_settings=(), total_s: float 
     return Path(target)
 
 
-def frames(duration_s: float, advice: str = "followable", plan_trace_s: float | None = None) -> None:
+def frames(duration_s: float, advice: str = "followable", plan_trace_s: float | None = None,
+           view: str | None = None) -> None:
     with tempfile.TemporaryDirectory() as out:
         default = load_protocol("default")  # the lab's planner (its advice-change and time-gap terms) and fuel count
         trace_s = default.plan_trace_s if plan_trace_s is None else plan_trace_s
+        view = default.view if view is None else view
         added = tuple(x for x in default.planner_settings
                       if x not in load_protocol(str(HERE / "personalisation.toml")).planner_settings)
         protocol = protocol_copy(HERE / "personalisation.toml", Path(out) / "frames.toml", added, total_s=duration_s,
                                  keys={"fuel_count_s": default.fuel_count_s, "look_past_s": default.look_past_s,
                                        "marker_share": default.marker_share,
-                                       "plan_trace_s": trace_s})
+                                       "plan_trace_s": trace_s, "view": view})
         driverloop(["session", "--participant", "P02", "--headless", "--synthetic", "keyboard", "--advice",
                     advice, "--realtime", "--protocol", str(protocol), "--out", out])
         print(f"real-time headless session of {duration_s:g} s, keyboard participant, {advice} advice, 60 fps target"
               f" (target p99 <= 20 ms, 0 late solves); the default protocol's planner settings added: {', '.join(added)};"
               f" its fuel count, fuel_count_s = {default.fuel_count_s:g}; look_past_s = {default.look_past_s:g};"
               f" marker_share = {default.marker_share:g};"
-              f" plan_trace_s = {trace_s:g}")
+              f" plan_trace_s = {trace_s:g}; view = {view}")
         print(f"{'block':<14}{'condition':<14}{'frames':>8}{'p50_ms':>8}{'p95_ms':>8}{'p99_ms':>8}{'max_ms':>8}"
               f"{'dropped':>9}{'late':>6}")
         for sidecar in run_sidecars(Path(out)):
@@ -148,6 +154,30 @@ def frames(duration_s: float, advice: str = "followable", plan_trace_s: float | 
             print(f"{r['block']:<14}{r['condition']:<14}{ms.size:>8}{np.percentile(ms, 50):>8.1f}"
                   f"{np.percentile(ms, 95):>8.1f}{np.percentile(ms, 99):>8.1f}{ms.max():>8.1f}"
                   f"{r['dropped_frames']:>9}{r['late_solves']:>6}")
+
+
+def draw(frames_n: int) -> None:
+    """What drawing one HUD frame costs in each view, in one run: a car 30 m behind another,
+    80 m from a red, advancing 0.2 m a frame (1280 x 720, SDL's dummy video driver)."""
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    from study.lab.hud import Hud, HudState
+    state = HudState(block="passive", remaining_s=200.0, speed_mps=12.0, advised_speed_mps=10.5,
+                     advised_band_low_mps=9.7, advised_band_high_mps=11.3, preview_s=2.0, cue="ease off",
+                     position_m=1000.0, lead_position_m=1034.5, light_position_m=1080.0, light_phase="red",
+                     light_countdown_s=12.3, mpg=45.2)
+    cost = {}
+    for view in ("top", "driver"):
+        hud = Hud((1280, 720), view=view)
+        hud.draw(state)
+        start = time.perf_counter()
+        for k in range(frames_n):
+            hud.draw(dataclasses.replace(state, position_m=1000.0 + 0.2 * k, lead_position_m=1034.5 + 0.2 * k))
+            hud.present()
+        cost[view] = (time.perf_counter() - start) / frames_n * 1e3
+    print(f"{'view':<8}{'ms per frame':>14}")
+    for view, ms in cost.items():
+        print(f"{view:<8}{ms:>14.2f}")
+    print(f"driver / top: {cost['driver'] / cost['top']:.2f} ({frames_n} frames each)")
 
 
 def population(args) -> None:
@@ -252,6 +282,9 @@ def parser() -> argparse.ArgumentParser:
                    help="the advice shown (default followable; planned plans the drawn markers)")
     q.add_argument("--plan-trace", type=_positive(float, 5, "seconds"), default=None,
                    help="draw the plan's trace this far ahead (default: the default protocol's plan_trace_s)")
+    q.add_argument("--view", choices=("driver", "top"), default=None,
+                   help="how the HUD draws the road (default: the default protocol's view)")
+    sub.add_parser("draw").add_argument("--frames", type=_positive(int, 100_000, "a whole number"), default=600)
     for name, default_n in (("population", 12), ("advice-change", 6)):
         q = sub.add_parser(name)
         q.add_argument("--participants", type=_positive(int, 99, "a whole number"), default=default_n,
@@ -284,7 +317,9 @@ if __name__ == "__main__":
     if args.what == "personalisation":
         personalisation(args.driver)
     elif args.what == "frames":
-        frames(args.duration, args.advice, args.plan_trace)
+        frames(args.duration, args.advice, args.plan_trace, args.view)
+    elif args.what == "draw":
+        draw(args.frames)
     elif args.what == "population":
         population(args)
     elif args.what == "speed":

@@ -1,8 +1,11 @@
 """The participant's head-up display, drawn with pygame-ce (docs/design.md §11.1).
 
-One frame shows: the road strip with the car, the car ahead and the upcoming light
-(its colour, the countdown to its next switch and the distance to its stop line; a
-light beyond the strip's view is an arrow at its right edge with both); a speedometer
+One frame shows the road, in one of two views (:data:`VIEWS`): from the driver's seat
+(:mod:`study.lab.driver_view`: the road in perspective, the car ahead, the stop line and
+signal head of the next light), or top-down, a strip with the car, the car ahead and the
+upcoming light (its colour, the countdown to its next switch and the distance to its stop
+line; a light beyond the strip's view is an arrow at its right edge with both). Over the
+road, in either view, the head-up display: a speedometer
 with the advised-speed marker, its label ("advised 45 km/h in 2 s") and, for the
 followable advice, the tolerance band as a translucent arc around the marker
 (docs/design.md §11.5); the cue (accelerate, hold, ease off or brake); when the protocol
@@ -22,6 +25,8 @@ import pygame
 
 from sim.params import KMH_PER_MPS
 from study.lab.display import Display
+from study.lab.driver_view import DriverView
+from study.recording.protocol import VIEWS
 
 BACKGROUND = (18, 20, 26)
 ROAD = (52, 55, 62)
@@ -44,7 +49,10 @@ HELP_LINES = ("Up / W: throttle", "Down / S: brake", "P: pause", "H: this help",
               "Keep the needle inside its orange band, and follow the cue.",
               "  ".join(f"{cue.upper()}: {caption}." for cue, caption in CUE_CAPTIONS.items()))
 VIEW_BEHIND_M, VIEW_AHEAD_M = 40.0, 260.0
+"""The top-down strip's view behind and ahead of the car."""
 GAUGE_MAX_KMH = 90.0
+BACKING_ALPHA = 170
+"""Opacity (of 255) of the pane behind the dial and the light panel in the driver's view."""
 BAND_ALPHA = 130
 """Opacity (of 255) of the tolerance band drawn over the background."""
 BAND_INNER_PX, BAND_OUTER_PX = 3, 24
@@ -158,9 +166,11 @@ class Hud:
     size : (int, int)
         Window size in pixels.
     fullscreen : bool
+    view : str
+        One of :data:`VIEWS`.
     """
 
-    def __init__(self, size: tuple[int, int] = (1280, 720), fullscreen: bool = False):
+    def __init__(self, size: tuple[int, int] = (1280, 720), fullscreen: bool = False, view: str = "top"):
         pygame.init()
         flags = pygame.FULLSCREEN if fullscreen else 0
         self.screen = pygame.display.set_mode(size, flags)
@@ -173,6 +183,8 @@ class Hud:
         self.road_top, self.road_height = int(self.height * 0.12), int(self.height * 0.26)
         w, h = int(self.width * 0.26), int(self.height * 0.17)
         self.trace_box = pygame.Rect((self.width - w) // 2, int(self.height * 0.76), w, h)  # the plan's, below the cue
+        self.driver_view = DriverView((self.width, self.height)) if view == "driver" else None
+        self.panes = self._panes() if self.driver_view is not None else []
 
     def text(self, words: str, size: str, colour, centre=None, topleft=None, alpha: int = 255,
              midright=None) -> pygame.Rect:
@@ -187,9 +199,14 @@ class Hud:
     def draw(self, state: HudState) -> Display:
         """Draw one frame; returns the :class:`Display` drawn (every number on it comes from there)."""
         shown = state.display()
-        self.screen.fill(BACKGROUND)
+        if self.driver_view is None:
+            self.screen.fill(BACKGROUND)
+            self._road(state, shown)
+        else:
+            self.driver_view.draw(self.screen, state.position_m, state.lead_position_m, state.light_position_m,
+                                  state.light_phase)
+            self._backing()
         self._top_bar(state)
-        self._road(state, shown)
         self._speedometer(shown)
         self._cue(shown)
         self._plan_trace(shown)
@@ -201,6 +218,24 @@ class Hud:
         if shown.paused:
             self._panel("Paused", (state.paused,))
         return shown
+
+    def _backing(self) -> None:
+        """Behind the dial and the light panel, a translucent dark pane, so that the road drawn
+        beneath (a lane dash passing under a number) never hides what the participant reads."""
+        for layer, topleft in self.panes:
+            self.screen.blit(layer, topleft)
+
+    def _panes(self) -> list:
+        """The translucent panes of :meth:`_backing`, drawn once: (surface, top-left corner)."""
+        g, r = self.gauge, self.gauge.r
+        light_x, light_y = int(self.width * 0.80), int(self.height * 0.70)
+        panes = []
+        for pane in (pygame.Rect(g.cx - r - 40, g.cy - r - 40, 2 * r + 80, r + 160),
+                     pygame.Rect(light_x - 170, light_y - 95, 340, 200)):
+            layer = pygame.Surface(pane.size, pygame.SRCALPHA)
+            pygame.draw.rect(layer, (*BACKGROUND, BACKING_ALPHA), layer.get_rect(), border_radius=18)
+            panes.append((layer.convert_alpha(), pane.topleft))
+        return panes
 
     def present(self) -> None:
         pygame.display.flip()

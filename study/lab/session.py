@@ -162,7 +162,7 @@ def run_session(options: SessionOptions) -> SessionResult:
     folder = check_run_folder(options.out, options.participant, options.session)
     session_dir = session_folder(options.out, options.participant, options.session)
     record_participant(options.out, options.participant, group, software_version())
-    hud = Hud(options.window, options.fullscreen)
+    hud = Hud(options.window, options.fullscreen, protocol.view)
     planner = PlannerProcess() if options.live.planner_process else InlinePlanner()
     stop = {"now": False}
     results, fitted, ended_early, open_run, drive = [], [], None, None, None

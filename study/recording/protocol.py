@@ -29,6 +29,8 @@ participant's own bins and response; ``planned`` shows the marker the plan itsel
 for a participant who tracks it (the MPC's marker formulation), with the same band, cue
 and learning; ``legacy`` shows the speed after one control step (Eq. 1) and the cue of
 applied against advised control, on the population's bins."""
+VIEWS = ("driver", "top")
+"""How the HUD draws the road: from the driver's seat, or top-down (``study.lab.hud``)."""
 
 LEAD_DRIVING = ("glosa", "none")
 """How the simulated car ahead drives: on GLOSA's SPaT advice, or without SPaT, as the
@@ -174,6 +176,9 @@ class Protocol:
         The HUD draws the speeds the plan asks for over the next this long, as a short trace
         beside the cue (s, at most :data:`MAX_PLAN_TRACE_S`; 0: no trace; docs/design.md
         §11.5). The legacy advice has no plan to draw.
+    view : str
+        How the HUD draws the road, one of :data:`VIEWS`: ``driver``, from the driver's seat
+        with the head-up display over it, or ``top``, the top-down strip (docs/design.md §11.10).
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -199,6 +204,7 @@ class Protocol:
     look_past_s: float = 0.0
     marker_share: float = 1.0
     plan_trace_s: float = 0.0
+    view: str = "driver"
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -224,6 +230,7 @@ class Protocol:
         require(0 < self.marker_share <= 1, "marker_share", "a share in (0, 1]", self.marker_share)
         require(0 <= self.plan_trace_s <= MAX_PLAN_TRACE_S, "plan_trace_s",
                 f"a duration in [0, {MAX_PLAN_TRACE_S:g}] s", self.plan_trace_s)
+        require(self.view in VIEWS, "view", " or ".join(VIEWS), self.view)
         require(len(self.planner_settings) <= MAX_PLANNER_SETTINGS, "planner_settings",
                 f"at most {MAX_PLANNER_SETTINGS} settings", f"{len(self.planner_settings)} settings")
         low_s, high_s = PREVIEW_RANGE_S
