@@ -77,12 +77,17 @@ class SumoGlosaConfig:
         require(0.0 <= self.yellow_s <= 10.0, "yellow_s", "a time in [0, 10] s", self.yellow_s)
 
 
+def corridor_origin_m(world: WorldConfig) -> float:
+    """driverloop's position of the SUMO network's x = 0: :data:`ROOM_M` behind the hindmost car."""
+    return min(world.fleet.initial_positions_m) - ROOM_M
+
+
 def write_corridor(world: WorldConfig, config: SumoGlosaConfig, seed: int, folder: Path) -> Path:
     """Write the scenario's corridor for ``seed`` into ``folder`` as SUMO files; the path of
     its configuration, ``corridor.sumocfg`` (``sumo-gui -c`` shows it)."""
     folder.mkdir(parents=True, exist_ok=True)
     road = Road(world.road, seed, world.reach_m)
-    origin = min(world.fleet.initial_positions_m) - ROOM_M
+    origin = corridor_origin_m(world)
     edges = _write_network(world, road, origin, folder)
     _write_programs(world, road, config, folder)
     _write_fleet(world, config, edges, folder)
@@ -117,7 +122,7 @@ def run_sumo_glosa(world: WorldConfig, config: SumoGlosaConfig, seed: int) -> Ep
         configuration = write_corridor(world, config, seed, folder)
         run_sumo_binary("sumo", ["-c", str(configuration), "--fcd-output", str(folder / "fcd.xml"), "--no-step-log",
                                  "--no-warnings", "--duration-log.disable"], timeout_s=TIMEOUT_S)
-        states = _read_fcd(folder / "fcd.xml", world, min(world.fleet.initial_positions_m) - ROOM_M)
+        states = _read_fcd(folder / "fcd.xml", world, corridor_origin_m(world))
     return _episode(world, seed, states)
 
 
@@ -194,11 +199,11 @@ def _write_fleet(world: WorldConfig, config: SumoGlosaConfig, edges: list[str], 
     for key, value in (("device.glosa.range", config.range_m), ("device.glosa.min-speed", config.min_speed_mps),
                        ("device.glosa.max-speedfactor", config.max_speedfactor)):
         ElementTree.SubElement(kind, "param", key=key, value=repr(value))
-    first = min(world.fleet.initial_positions_m)
+    origin = corridor_origin_m(world)
     ElementTree.SubElement(routes, "route", id="corridor", edges=" ".join(edges))
     for i, position in enumerate(world.fleet.initial_positions_m):
         car = ElementTree.SubElement(routes, "vehicle", id=f"v{i + 1}", type="driverloop", route="corridor",
-                                     depart="0", departPos=repr(position - first + ROOM_M),
+                                     depart="0", departPos=repr(position - origin),
                                      departSpeed=repr(world.fleet.initial_speed_mps), insertionChecks="none")
         ElementTree.SubElement(car, "param", key="has.glosa.device", value="true")
     ElementTree.ElementTree(routes).write(folder / "fleet.rou.xml", encoding="utf-8", xml_declaration=True)
