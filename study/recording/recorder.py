@@ -4,13 +4,16 @@
 with the columns of :mod:`study.recording.columns`; :func:`next_run_number` numbers a new
 run and :func:`cell` writes a value as a TSV cell. The files, the sidecar and how they
 survive a crash (exclusive creation, :data:`SYNC_EVERY_S`, the step log's lock) are
-specified in docs/recording.md §4.
+specified in docs/recording.md §4. The fsyncs run on a thread of their own, so that a
+slow disk never holds up the frame that wrote the row.
 """
 
 import fcntl
 import os
 import socket
+import threading
 import time
+import weakref
 from pathlib import Path
 
 from study.errors import InputError
@@ -95,8 +98,12 @@ class RunRecorder:
                         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "recorder_pid": os.getpid(),
                         "recorder_host": socket.gethostname(), **sidecar}
         write_sidecar(self.sidecar_path, self.sidecar)
-        self._last_sync = time.monotonic()
         self.rows = 0
+        self._closing = threading.Event()
+        self._files_lock = threading.Lock()  # no fsync of a file while close() closes it
+        self._syncer = threading.Thread(target=_sync_until_closed, args=(weakref.ref(self), self._closing),
+                                        name=f"sync run {run}", daemon=True)  # weakly: a recorder dropped is freed
+        self._syncer.start()
 
     @property
     def step_log(self) -> Path:
@@ -116,16 +123,14 @@ class RunRecorder:
     def _write(self, kind: str, row: dict) -> None:
         handle, columns = self._files[kind]
         handle.write("\t".join(cell(row.get(c)) for c in columns) + "\n")
-        handle.flush()
-        now = time.monotonic()
-        if now - self._last_sync >= SYNC_EVERY_S:
-            self.sync()
-            self._last_sync = now
+        handle.flush()  # in the kernel now: a crash of this process loses nothing; the syncer puts it on disk
 
     def sync(self) -> None:
-        for handle, _ in self._files.values():
-            handle.flush()
-            os.fsync(handle.fileno())
+        """Flush and fsync every file now."""
+        with self._files_lock:
+            for handle, _ in self._files.values():
+                handle.flush()
+                os.fsync(handle.fileno())
 
     def update_sidecar(self, **fields) -> None:
         self.sidecar.update(fields)
@@ -142,8 +147,24 @@ class RunRecorder:
             self.update_sidecar(status=status, ended=time.strftime("%Y-%m-%dT%H:%M:%S%z"), beh_rows=self.rows,
                                 **fields)
         finally:
-            for handle, _ in self._files.values():
-                handle.close()
+            with self._files_lock:
+                self._closing.set()
+                for handle, _ in self._files.values():
+                    handle.close()
+            self._syncer.join()
+
+
+def _sync_until_closed(recorder: "weakref.ref[RunRecorder]", closing: threading.Event) -> None:
+    """fsync the recorder's files each :data:`SYNC_EVERY_S` until it is closed or freed (on its own thread)."""
+    while not closing.wait(SYNC_EVERY_S):
+        run = recorder()
+        if run is None:
+            return
+        with run._files_lock:
+            if not closing.is_set():
+                for handle, _ in run._files.values():
+                    os.fsync(handle.fileno())
+        del run
 
 
 def cell(value) -> str:
