@@ -54,6 +54,7 @@ import files
 import flags
 import holds
 import places
+import questionnaires
 import reruns
 import values
 from kit import FOLDER, ROOT, Case, grid
@@ -61,7 +62,7 @@ from kit import FOLDER, ROOT, Case, grid
 
 def corpus() -> list[Case]:
     """Every bad input, class by class in issue 11's order, then issue 12's ``analysis``,
-    issue 20's ``holds``, issue 18's ``cohort`` and issue 31's edges.
+    issue 20's ``holds``, issue 18's ``cohort``, issue 31's edges and issue 32's ``questionnaires``.
 
     Returns
     -------
@@ -69,12 +70,13 @@ def corpus() -> list[Case]:
         The cases of ``sizes``, ``nonsense``, ``output``, ``json``, ``protocol``,
         ``participant``, ``names``, ``toml``, ``tables``, ``flags``, ``resume``,
         ``flag-syntax``, ``analysis``, ``holds``, ``cohort``, ``short-block``, ``scheduler``,
-        ``cohort-record``, ``cohort-places``, ``protocol-bounds`` and ``step-flags``, in that order.
+        ``cohort-record``, ``cohort-places``, ``protocol-bounds``, ``step-flags`` and ``questionnaires``,
+        in that order.
     """
     return (values.sizes() + values.nonsense() + places.output() + files.json_profiles() + files.protocols()
             + places.participants() + places.names() + files.tomls() + files.tables() + flags.flags()
             + reruns.reruns() + flags.flag_syntax() + analysis.analysis()
-            + holds.holds() + cohort.cohort() + edges.edges())
+            + holds.holds() + cohort.cohort() + edges.edges() + questionnaires.questionnaires())
 
 
 FIXTURES = {
@@ -83,6 +85,7 @@ FIXTURES = {
                    "--workers", "1", "--out", "R")],
     "sweep": [("sweep", "grid.toml", "--workers", "1", "--out", "W")],
     **cohort.FIXTURES,
+    **questionnaires.FIXTURES,
 }
 
 
@@ -116,7 +119,7 @@ def build_fixtures(names_: set[str], folder: Path, memory_gb: float) -> dict[str
         tmp = folder / f"{name}-tmp"
         tmp.mkdir()
         for argv in FIXTURES[name]:
-            argv = [a.replace("{bench}", str(ROOT / "bench")) for a in argv]
+            argv = [a.replace("{bench}", str(ROOT / "bench")).replace("{data}", str(ROOT / "data")) for a in argv]
             done = subprocess.run([*command(), *argv], cwd=target, env=environment(tmp), capture_output=True,
                                   text=True, timeout=600, preexec_fn=limit_memory(memory_gb))
             if done.returncode != 0:

@@ -6,6 +6,7 @@ dataclass's own invariants (:class:`sim.validation.InvalidField`) are reported a
 line naming the file and the dotted key. Numbers are never coerced from strings.
 """
 
+import contextlib
 import dataclasses
 import re
 import tomllib
@@ -114,11 +115,15 @@ def _convert(hint: Any, value: Any, source: str, key: str) -> Any:
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if dataclasses.is_dataclass(hint):
         return build(hint, value, source, key)
-    if origin in (typing.Union, types.UnionType):
-        for option in args:
-            if option is type(None):
-                continue
-            return _convert(option, value, source, key)
+    if origin in (typing.Union, types.UnionType):  # the first option the value converts to, else the first's error
+        first, *others = [option for option in args if option is not type(None)]
+        try:
+            return _convert(first, value, source, key)
+        except InputError:
+            for option in others:
+                with contextlib.suppress(InputError):
+                    return _convert(option, value, source, key)
+            raise
     if hint is bool:
         if not isinstance(value, bool):
             raise _error(source, key, "true or false", value)

@@ -24,9 +24,11 @@ CHECKED = [*ORDER, *SCRIPTS, "tests"]
 """The folders whose modules are held to the size cap and the cycle check."""
 MAX_LINES = 600
 RECORDING_MAY_IMPORT = ("sim", "drivermodel", "driverloop_data", "study.recording")
-RECORDING_MAY_IMPORT_CORE = {"study", "study.errors", "study.names", "study.configfile", "study.fingerprint"}
+RECORDING_MAY_IMPORT_CORE = {"study", "study.errors", "study.names", "study.configfile", "study.fingerprint",
+                             "study.instruments"}
 """What the recording format may import (packages, and modules of the core): the world, the driver models below study (for the
-bin limits), the data package and the light part of the study core; never assist (CasADi),
+bin limits), the data package and the light part of the study core (the questionnaires' instruments
+among it); never assist (CasADi),
 study.scenario (which builds controllers), the lab, the analysis or the command line."""
 HEAVY = ("casadi", "pygame")
 

@@ -350,9 +350,13 @@ def test_the_validator_accepts_every_file_a_session_writes_that_bidsignore_does_
     validator = BIDSValidator()
     rejected = [p for p in written if not ignored(p, patterns) and not validator.is_bids(f"/{p.relative_to(root)}")]
     assert rejected == []
+    beh = "sub-P01/ses-1/beh"
+    elsewhere = [Path(f"{beh}/sub-P01_ses-1_task-ecodrive_run-2_answers.tsv"),  # what these sessions do not write
+                 Path(f"{beh}/sub-P01_ses-1_profile-2.json")]
     for pattern in BIDS_IGNORED:  # and each pattern is needed: it lists files BIDS does not accept
-        matched = [p for p in written if fnmatch.fnmatch(p.name, pattern)]
-        assert matched and not any(validator.is_bids(f"/{p.relative_to(root)}") for p in matched), pattern
+        matched = [p.relative_to(root) for p in written if fnmatch.fnmatch(p.name, pattern)] + [
+            p for p in elsewhere if fnmatch.fnmatch(p.name, pattern)]
+        assert matched and not any(validator.is_bids(f"/{p}") for p in matched), pattern
 
 
 @pytest.mark.parametrize("name", ["participants.tsv", "dataset_description.json", "participants.json",

@@ -3,7 +3,9 @@
 Every table is TSV with ``n/a`` for NaN (:func:`tsv_text`). The whole result is written
 beside ``--out`` and put in place at the end (:func:`publish`), with a manifest naming
 every file it wrote, so that ``--overwrite`` replaces only an earlier analysis's files. ``--json`` prints :func:`json_document`, the summary
-:func:`summary_lines` (docs/design.md §12).
+:func:`summary_lines` (docs/design.md §12). ``contrasts.tsv`` holds the mpg contrasts under
+every fuel model and the questionnaires' (:func:`contrast_table`, ``measure`` telling them
+apart); ``scales.tsv`` the questionnaires' condition means, header only without questionnaires.
 """
 
 import contextlib
@@ -22,7 +24,7 @@ from study.analysis.figures import draw_figures
 from study.analysis.report import build_report
 from study.errors import InputError, signals_deferred
 
-RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "report.md",
+RESULTS = ("runs.tsv", "conditions.tsv", "contrasts.tsv", "pairs.tsv", "exclusions.tsv", "scales.tsv", "report.md",
            "manifest.json")
 """The files ``analyze`` writes into ``--out`` (and ``figures/``); any of them there is an earlier result."""
 FIGURES = "figures"
@@ -50,10 +52,9 @@ def write_analysis(study, analysis, out: Path, meta: dict) -> tuple[list[Path], 
         What weakens the result (:func:`study.analysis.checks.all_checks`), as the report says.
     """
     # runs and contrasts already begin with the contract's columns (RUN_COLUMNS, CONTRAST_COLUMNS)
-    contrasts = pd.concat([analysis.contrasts, analysis.model_contrasts], ignore_index=True) \
-        if len(analysis.model_contrasts) else analysis.contrasts
-    tables = {"runs.tsv": study.runs, "conditions.tsv": analysis.conditions, "contrasts.tsv": contrasts,
-              "pairs.tsv": analysis.pairs, "exclusions.tsv": analysis.exclusions}
+    tables = {"runs.tsv": study.runs, "conditions.tsv": analysis.conditions, "contrasts.tsv": contrast_table(analysis),
+              "pairs.tsv": analysis.pairs, "exclusions.tsv": analysis.exclusions,
+              "scales.tsv": analysis.scales.conditions}
     target = out.resolve()  # a linked --out: written beside where it leads, so that renames stay on its disk
     staging = _new_staging(target)
     try:
@@ -70,6 +71,14 @@ def write_analysis(study, analysis, out: Path, meta: dict) -> tuple[list[Path], 
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     return figures, found
+
+
+def contrast_table(analysis, fuel_models: bool = True) -> pd.DataFrame:
+    """``contrasts.tsv``: the mpg contrasts, those under the other fuel models (unless not
+    ``fuel_models``), then the questionnaires' (:mod:`study.analysis.scales`); ``measure`` tells them apart."""
+    parts = [analysis.model_contrasts] if fuel_models else []
+    parts = [f for f in (*parts, analysis.scales.contrasts) if len(f)]
+    return pd.concat([analysis.contrasts, *parts], ignore_index=True) if parts else analysis.contrasts
 
 
 def publish(staging: Path, out: Path) -> None:
@@ -211,16 +220,17 @@ def counts(analysis) -> dict:
 def json_document(analysis, out: Path, written: list[Path], figures: list[Path],
                   found: list[Check] | None = None) -> dict:
     """What ``--json`` prints: the folder and files written, counts, the conditions, contrasts
-    (contract columns first) and exclusions, the reading's warnings, and what weakens the
-    result from the report's own checks (:mod:`study.analysis.checks`): their numbers as
+    (contract columns first; the mpg rows, then the questionnaires', ``measure`` naming each),
+    the questionnaires' condition means (``scales``, as ``scales.tsv``), exclusions, the
+    reading's warnings, and what weakens the result from the report's own checks (:mod:`study.analysis.checks`): their numbers as
     ``flags`` (:func:`study.analysis.checks.flags`) and the flagged sentences as ``weaknesses``
     (:func:`study.analysis.checks.weaknesses`); ``found`` is :func:`~study.analysis.checks.all_checks`
     of ``analysis``, run if None."""
     found = all_checks(analysis) if found is None else found
     return {"out": str(out), "files": [str(p) for p in written], "figures": [str(p) for p in figures],
             "counts": counts(analysis), "conditions": records(analysis.conditions),
-            "contrasts": records(analysis.contrasts),
-            "fuel_model_contrasts": records(analysis.model_contrasts),
+            "contrasts": records(contrast_table(analysis, fuel_models=False)),
+            "fuel_model_contrasts": records(analysis.model_contrasts), "scales": records(analysis.scales.conditions),
             "exclusions": records(analysis.exclusions), "warnings": list(analysis.study.warnings),
             "flags": json_value(flags(found)), "weaknesses": weaknesses(analysis, found)}
 
@@ -237,6 +247,15 @@ def summary_lines(analysis, written: list[Path], figures: list[Path]) -> list[st
         n = json_value(row["n_participants"])
         lines.append(f"{row['contrast']:<28} {row['method']:<14} {signed(row['estimate_mpg']):>12} {interval:>20} "
                      f"{'n/a' if n is None else n:>4}")
+    scales = analysis.scales.contrasts
+    if len(scales):
+        lines += ["", f"{'questionnaire measure':<25} {'contrast':<28} {'method':<10} {'estimate':>9} "
+                      f"{'95% interval':>20} {'n':>4}"]
+        for row in scales.to_dict("records"):
+            interval = f"[{signed(row['ci_low'])}, {signed(row['ci_high'])}]"
+            n = json_value(row["n_participants"])
+            lines.append(f"{row['measure']:<25} {row['contrast']:<28} {row['method']:<10} {signed(row['estimate']):>9} "
+                         f"{interval:>20} {'n/a' if n is None else n:>4}")
     lines += ["", "wrote " + ", ".join(str(p) for p in written)
               + f" and {len(figures)} figure{'s' * (len(figures) != 1)} in {written[0].parent / FIGURES}"]
     return lines

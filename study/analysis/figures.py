@@ -6,6 +6,9 @@
 * ``condition_means.png``: each condition's mean mpg with its 95% t interval;
 * ``mpg_by_position.png``: mpg by block position, one jittered point per run coloured by
   condition, and each position's mean with its 95% interval;
+* ``scales_by_participant.png``, for a study with questionnaires: one panel per measure,
+  each participant's score by condition as in ``mpg_by_participant.png`` (their answered
+  experimental runs, a line joining their per-condition means);
 * ``q_hat/<participant>.png``: the participant's Q-hat before their first experimental
   block and after their last complete run, side by side (:func:`q_hat_choice`), for at
   most :data:`MAX_PARTICIPANT_FIGURES` participants.
@@ -21,6 +24,7 @@ import pandas as pd
 from study.analysis.results import StudyAnalysis, _flag, ordered_conditions
 from study.analysis.runs import q_max_row_change
 from study.figures import draw_transition_heatmap, plt, saved
+from study.instruments import measures
 
 MAX_PANEL_IN = 12.0
 """The largest side of a Q-hat panel (inches): a 50-bin Q would otherwise ask for a 36-inch one."""
@@ -37,6 +41,20 @@ OTHER_COLOURS = ("tab:green", "tab:purple", "tab:brown", "tab:pink", "tab:olive"
 def condition_colours(conditions: list[str]) -> dict[str, str]:
     others = iter(OTHER_COLOURS * (1 + len(conditions) // len(OTHER_COLOURS)))
     return {c: CONDITION_COLOURS.get(c) or next(others) for c in conditions}
+
+
+def participant_colours(participants: list[str]) -> tuple[dict[str, object], bool]:
+    """Each participant's colour, as the by-participant figures draw them, and whether the legend names them
+    (at most :data:`MAX_LEGEND_PARTICIPANTS`)."""
+    named = len(participants) <= MAX_LEGEND_PARTICIPANTS
+    colours = plt.get_cmap("tab20" if named else "viridis")
+    return {p: colours(i % 20) if named else colours(i / max(len(participants) - 1, 1))
+            for i, p in enumerate(participants)}, named
+
+
+def _offset(i: int, n: int) -> float:
+    """The horizontal offset of the ``i``-th of ``n`` participants beside a condition's tick."""
+    return 0.0 if n == 1 else 0.16 * (i / (n - 1) - 0.5)
 
 
 def _plotted(analysis: StudyAnalysis) -> pd.DataFrame:
@@ -73,12 +91,10 @@ def plot_mpg_by_participant(analysis: StudyAnalysis, path: Path) -> Path:
     conditions = ordered_conditions(runs["condition"].dropna().astype(str))
     x_of = {c: i for i, c in enumerate(conditions)}
     participants = sorted(runs["participant"].astype(str).unique())
-    named = len(participants) <= MAX_LEGEND_PARTICIPANTS
-    colours = plt.get_cmap("tab20" if named else "viridis")
+    colour_of, named = participant_colours(participants)
     for i, participant in enumerate(participants):
         mine = runs[runs["participant"].astype(str) == participant]
-        offset = 0.0 if len(participants) == 1 else 0.16 * (i / (len(participants) - 1) - 0.5)
-        colour = colours(i % 20) if named else colours(i / max(len(participants) - 1, 1))
+        offset, colour = _offset(i, len(participants)), colour_of[participant]
         means = mine.groupby("condition")["mpg"].mean()
         order = [c for c in conditions if c in means.index]
         ax.plot([x_of[c] + offset for c in order], [means[c] for c in order], linewidth=0.9 if named else 0.5,
@@ -90,6 +106,46 @@ def plot_mpg_by_participant(analysis: StudyAnalysis, path: Path) -> Path:
     if named:
         ax.legend(title="participant", fontsize=7, title_fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5),
                   frameon=False)
+    return saved(fig, path)
+
+
+def plot_scales_by_participant(analysis: StudyAnalysis, path: Path) -> Path:
+    """Each participant's questionnaire scores by condition, one panel per measure on its scale's range;
+    a line joins their per-condition means. Participants keep their colours of ``mpg_by_participant.png``
+    when both figures show the same participants."""
+    scores, shown = analysis.scales.scores, analysis.scales.measures
+    runs = _plotted(analysis)
+    participants = sorted(set(runs["participant"].astype(str) if not runs.empty else ())
+                          | set(scores["participant"].astype(str)))
+    colour_of, named = participant_colours(participants)
+    fig, axes = plt.subplots(1, max(len(shown), 1), figsize=(4.2 * max(len(shown), 1) + 1.6, 4.6), squeeze=False)
+    for ax, measure in zip(axes[0], shown):
+        mine = scores[scores["measure"] == measure]
+        conditions = ordered_conditions(mine["condition"].astype(str))
+        x_of = {c: i for i, c in enumerate(conditions)}
+        for i, participant in enumerate(participants):
+            theirs = mine[mine["participant"].astype(str) == participant]
+            if theirs.empty:
+                continue
+            offset, colour = _offset(i, len(participants)), colour_of[participant]
+            means = theirs.groupby("condition")["score"].mean()
+            order = [c for c in conditions if c in means.index]
+            ax.plot([x_of[c] + offset for c in order], [means[c] for c in order], linewidth=0.9 if named else 0.5,
+                    alpha=0.8, color=colour, marker="o", markersize=3.5, label=participant if named else None)
+            ax.scatter([x_of[c] + offset for c in theirs["condition"]], theirs["score"], s=9, color=colour, alpha=0.8,
+                       zorder=3)
+        _condition_axis(ax, conditions)
+        scale = measures().get(measure)
+        if scale is not None:
+            low, high = scale[0].lowest, scale[0].highest
+            margin = 0.05 * (high - low)
+            ax.set_ylim(low - margin, high + margin)
+            ax.set_ylabel(f"score ({low:+d} to {high:+d})" if low < 0 else f"score ({low} to {high})")
+        ax.set_title(f"{measure} ({mine['participant'].nunique()} participants, {len(mine)} runs)", fontsize=9)
+    if named and shown:
+        axes[0][-1].legend(title="participant", fontsize=7, title_fontsize=8, loc="center left",
+                           bbox_to_anchor=(1.01, 0.5), frameon=False)
+    fig.suptitle("questionnaire scores by participant (answered experimental runs)", fontsize=10)
     return saved(fig, path)
 
 
@@ -268,7 +324,8 @@ def draw_figures(analysis: StudyAnalysis, folder: Path) -> list[Path]:
     Returns
     -------
     list of Path
-        The three summary figures, then one Q-hat figure per participant drawn
+        The three summary figures, the questionnaires' figure when the study has
+        questionnaire scores, then one Q-hat figure per participant drawn
         (:func:`q_hat_participants`).
     """
     with plt.rc_context({"text.parse_math": False}):  # names from the recordings are text, never mathtext
@@ -280,6 +337,8 @@ def _draw_figures(analysis: StudyAnalysis, folder: Path) -> list[Path]:
     paths = [plot_mpg_by_participant(analysis, folder / "mpg_by_participant.png"),
              plot_condition_means(analysis, folder / "condition_means.png"),
              plot_mpg_by_position(analysis, folder / "mpg_by_position.png")]
+    if analysis.scales.measures:
+        paths.append(plot_scales_by_participant(analysis, folder / "scales_by_participant.png"))
     chosen, _ = q_hat_participants(analysis)
     for participant in chosen:
         choice = q_hat_choice(analysis, participant)

@@ -5,7 +5,9 @@ word of a contrast from its interval, the direction of an order effect from its 
 the weaknesses from the checks of :mod:`study.analysis.checks` (the runs' statuses, the
 groups' sizes, a fixed order, the exclusions and the model fits' warnings). Where a check
 finds nothing, the report says so with the numbers it checked. The tables follow, with
-every number the sentences quote; NaN is ``n/a``.
+every number the sentences quote; NaN is ``n/a``. A study with questionnaires has a
+section on them (:func:`scale_lines`): how personalised advice was rated against passive
+on each measure, in words from the sign of its paired t interval and whether it excludes 0.
 """
 
 import os
@@ -29,6 +31,13 @@ VERDICTS = {"higher": "the interval lies above 0 (a gain)", "lower": "the interv
             "not significant": "the interval includes 0 (no change can be told from these participants)",
             "equal on every seed": "every participant's difference is 0"}
 ANALYZABLE = "analyzable runs (complete, not recovered, experimental, with an mpg)"
+SCALE_WORDS = {"van-der-laan-usefulness": ("the Van der Laan usefulness scale", "more useful", "less useful"),
+               "van-der-laan-satisfying": ("the Van der Laan satisfying scale", "more satisfying", "less satisfying"),
+               "nasa-rtlx": ("the raw NASA-TLX", "as giving more workload", "as giving less workload")}
+"""Measure -> the scale as a sentence names it, and what a higher and a lower score of A than B is called
+(a higher raw TLX is more workload)."""
+RATED = ("personalised", "passive")
+"""The contrast the report puts in words for each questionnaire measure."""
 
 
 def table(frame: pd.DataFrame, formats: dict) -> list[str]:
@@ -150,6 +159,40 @@ def contrast_lines(analysis: StudyAnalysis, name: str) -> list[str]:
     else:
         lines.append(f"For whom: no participant was paired for {name}.")
     return lines
+
+
+def scale_line(analysis: StudyAnalysis, measure: str, a: str = RATED[0], b: str = RATED[1]) -> str | None:
+    """How ``a`` was rated against ``b`` on ``measure``: its paired t estimate and interval (the
+    direction word from their sign), the Wilcoxon p, the participants and the power; None when
+    either condition has no answer of it."""
+    scales = analysis.scales
+    answered = set(scales.scores.loc[scales.scores["measure"] == measure, "condition"])
+    rows = scales.contrasts[(scales.contrasts["measure"] == measure) & (scales.contrasts["contrast"] == f"{a}-{b}")]
+    t_rows, w_rows = rows[rows["method"] == "paired-t"], rows[rows["method"] == "wilcoxon"]
+    if not {a, b} <= answered or t_rows.empty:
+        return None
+    t_row = t_rows.iloc[0]
+    t, scale = estimate_of(t_row), SCALE_WORDS.get(measure, (f"the {measure} scale", "higher", "lower"))
+    if not t.has_interval:
+        return f"{capital(phrase(a))} and {phrase(b)} cannot be compared on {scale[0]}: {_why(t)}."
+    p = w_rows.iloc[0]["p_value"] if len(w_rows) else np.nan
+    test = (f"Wilcoxon p = {three(p)}" if pd.notna(p) else
+            f"no Wilcoxon test ({str(w_rows.iloc[0]['note']).split('; ')[0] if len(w_rows) else 'not computed'})")
+    said = (f"{signed(t.value)} points on {scale[0]} [95% CI {signed(t.low)}, {signed(t.high)}], {test}, "
+            f"over {plural(t.n, 'participant')}")
+    mde = t_row.get("mde_mpg_80", np.nan)
+    if t.excludes_zero():
+        power = f" (power {POWER:.0%} to detect {plain(mde)} points)" if pd.notna(mde) else ""
+        rated = scale[1] if t.value > 0 else scale[2]
+        return f"{capital(phrase(a))} was rated {rated} than {phrase(b)}: {said}{power}."
+    power = (f" (the study could detect {plain(mde)} points with {POWER:.0%} power)" if pd.notna(mde)
+             else " (no power could be computed)")
+    return f"{capital(phrase(a))} was not rated differently from {phrase(b)}: {said}{power}."
+
+
+def scale_lines(analysis: StudyAnalysis) -> list[str]:
+    """One bullet per questionnaire measure that both conditions of :data:`RATED` were answered on."""
+    return [f"- {line}" for line in (scale_line(analysis, m) for m in analysis.scales.measures) if line]
 
 
 def in_condition_order(frame: pd.DataFrame) -> pd.DataFrame:
@@ -289,6 +332,11 @@ ORDER_TABLE = {"term": text, "method": text, "estimate_mpg": signed, "ci_low": s
 POSITION_TABLE = {"position": count, "n_runs": count, "n_participants": count, "mean_mpg": plain, "ci_low": plain,
                   "ci_high": plain, "mean_q_max_row_change": three}
 GROUP_TABLE = {"group": text, "n_participants": count, "mean_mpg": plain}
+SCALE_CONDITION_TABLE = {"measure": text, "condition": text, "n_runs": count, "n_participants": count, "mean": plain,
+                         "ci_low": plain, "ci_high": plain, "sd": plain}
+SCALE_CONTRAST_TABLE = {"measure": text, "contrast": text, "method": text, "estimate": signed, "ci_low": signed,
+                        "ci_high": signed, "n_participants": count, "p_value": three, "n_excluded": count,
+                        "mde_80": plain, "n_needed_80": count, "note": text}
 FEW_STEPS_TABLE = {"participant": text, "session": count, "run": count, "condition": text, "steps": count}
 
 
@@ -327,6 +375,13 @@ def build_report(analysis: StudyAnalysis, figures: list[Path], meta: dict, found
              f"- contrasts: {', '.join(names) or 'none'}", "",
              "## Conclusions", ""]
     lines += conclusions(analysis)
+    if analysis.scales.measures:
+        lines += ["", "## Questionnaires", "",
+                  "Each participant's score under a condition is the mean over their answered experimental runs; "
+                  "the contrasts pair the participants' scores (paired t, and Wilcoxon's signed-rank test), in each "
+                  "scale's points.", ""] + scale_lines(analysis)
+        lines += ["", "### Scores by condition", ""] + table(analysis.scales.conditions, SCALE_CONDITION_TABLE)
+        lines += ["", "### Questionnaire contrasts", ""] + table(analysis.scales.contrasts, SCALE_CONTRAST_TABLE)
     found = all_checks(analysis) if found is None else found
     lines += ["", "## Power", ""] + power_lines(analysis, meta.get("power_effect_mpg"))
     lines += ["", "## Under each fuel model", ""] + model_lines(analysis)

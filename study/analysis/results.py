@@ -30,7 +30,8 @@ of A and B the method does not use.
 
 The condition and block-position means average each participant's runs first: their
 intervals are t intervals over participants (a participant with two sessions counts
-once), ``n_runs`` beside ``n_participants``.
+once), ``n_runs`` beside ``n_participants``. The questionnaires' measures have the same
+contrasts, from the participants' scores (:mod:`study.analysis.scales`).
 """
 
 import warnings
@@ -44,6 +45,7 @@ from sim.fuel_models import FUEL_MODELS
 from study.analysis.models import contrast_model, order_model
 from study.analysis.power import with_power
 from study.analysis.runs import RUN_COLUMNS, StudyRuns
+from study.analysis.scales import ScaleAnalysis, analyze_scales, mpg_rows
 from study.errors import InputError
 from study.recording.protocol import CONDITIONS
 from study.statistics import LEVEL, bootstrap_paired_difference, paired_difference
@@ -109,7 +111,8 @@ class StudyAnalysis:
         ``n_needed_80`` and, when asked for, ``n_needed_80_at_effect``. ``fuel_model`` is
         ``eq2`` (the paper's Eq. 2, ``mpg``); ``distance_diff_m`` and
         ``travel_time_diff_s`` are the pairs' mean differences A - B in distance and time
-        driven, and ``note`` says when either differs by more than 1%.
+        driven, and ``note`` says when either differs by more than 1%. Last, ``measure``
+        (``mpg``), ``estimate`` and ``mde_80`` (:data:`study.analysis.scales.MEASURE_COLUMNS`).
     differences : pandas.DataFrame
         Per contrast and participant with pairs, the difference the t and bootstrap
         intervals use: ``contrast``, ``condition_a``, ``condition_b``, ``participant``,
@@ -147,6 +150,9 @@ class StudyAnalysis:
     model_contrasts : pandas.DataFrame
         The same rows with mpg under each other fuel model the runs carry (``fuel_model``
         ``hbefa4``, ``phemlight5``; docs/design.md §3.10), each with that model's power.
+    scales : ScaleAnalysis
+        The questionnaires' measures: their scores, contrasts (with the columns of
+        ``contrasts``) and condition means (:mod:`study.analysis.scales`).
     """
 
     study: StudyRuns
@@ -163,6 +169,7 @@ class StudyAnalysis:
     few_steps: pd.DataFrame
     model_notes: tuple[str, ...]
     model_contrasts: pd.DataFrame = field(default_factory=lambda: _frame([], CONTRAST_TABLE_COLUMNS))
+    scales: ScaleAnalysis = field(default_factory=ScaleAnalysis)
 
 
 def ordered_conditions(names) -> list[str]:
@@ -559,11 +566,13 @@ def analyze_study(study: StudyRuns, contrasts=DEFAULT_CONTRASTS, expected_groups
     groups, group_test = _groups(runs, expected_groups)
     differences = (pd.concat(differences, ignore_index=True) if differences
                    else _integers(_frame([], DIFFERENCE_COLUMNS), ("n_pairs",)))
+    table = mpg_rows(with_power(_frame(rows, CONTRAST_TABLE_COLUMNS), differences, power_effect_mpg))
+    scales = analyze_scales(study.scales, runs, contrasts, ordered_conditions(source["condition"].dropna().astype(str)),
+                            table.columns)
     return StudyAnalysis(
-        study=study, analyzable=_analyzable(source, runs), conditions=_conditions(runs),
-        contrasts=with_power(_frame(rows, CONTRAST_TABLE_COLUMNS), differences, power_effect_mpg),
-        model_contrasts=pd.concat(by_model, ignore_index=True) if any(len(f) for f in by_model)
-        else _frame([], CONTRAST_TABLE_COLUMNS),
+        study=study, analyzable=_analyzable(source, runs), conditions=_conditions(runs), contrasts=table,
+        model_contrasts=mpg_rows(pd.concat(by_model, ignore_index=True) if any(len(f) for f in by_model)
+                                 else _frame([], CONTRAST_TABLE_COLUMNS)), scales=scales,
         differences=differences,
         pairs=pd.concat(pairs, ignore_index=True) if pairs else _pairs_frame([]),
         exclusions=pd.concat(exclusions, ignore_index=True) if exclusions else _exclusions_frame([]),

@@ -36,7 +36,7 @@ are read as they stand.
 import math
 import re
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,7 @@ from drivermodel.fitting import MAX_BINS
 from sim.fuel import miles_per_gallon
 from sim.fuel_models import FUEL_MODELS, NOT_AVAILABLE
 from study.analysis.run_values import Fields, check_step_log, is_number, read_steps, shown_value
+from study.analysis.scales import read_scales
 from study.configfile import build, read_toml
 from study.errors import InputError
 from study.recording.bids import RUN_FILE_FORM, SIDECAR, RunName, find_runs, run_of
@@ -132,6 +133,9 @@ class StudyRuns:
         (:meth:`study.recording.protocol.Protocol.groups`: 1 for a fixed order); None when the
         runs name different protocols, or their protocol is gone or does not read (a
         warning says which).
+    scales : dict
+        Instrument id -> its phenotype table, the questionnaires answered after the runs
+        (:func:`study.analysis.scales.read_scales`); empty when none were.
     """
 
     root: Path
@@ -139,6 +143,7 @@ class StudyRuns:
     models: dict
     warnings: tuple[str, ...]
     protocol_groups: int | None = None
+    scales: dict = field(default_factory=dict)
 
 
 def read_study(root: Path) -> StudyRuns:
@@ -158,14 +163,16 @@ def read_study(root: Path) -> StudyRuns:
         the warnings: BIDS dataset files missing, a ``participants.tsv`` that does not
         read or a group in it that disagrees with the runs', runs naming different
         protocols or a protocol that does not read, live or interrupted runs, a step
-        count that disagrees with the sidecar's.
+        count that disagrees with the sidecar's; and the questionnaires' phenotype tables.
 
     Raises
     ------
     InputError
         ``root`` is not a folder, holds no runs, or a run's sidecar or step log is missing,
         unreadable, too large or malformed (a field of the wrong type, a ragged row, a
-        header without the columns read, a value that is not a number).
+        header without the columns read, a value that is not a number); or a phenotype
+        table or a run's ``_answers.tsv`` does not read or disagrees with the runs
+        (:func:`study.recording.phenotype.read_phenotype`).
     """
     root = Path(root)
     if not root.is_dir():
@@ -190,7 +197,9 @@ def read_study(root: Path) -> StudyRuns:
     runs = _table(rows)
     groups = _protocol_groups(rows, protocols)
     warnings = _dataset_warnings(root, runs) + protocol_notes + warnings
-    return StudyRuns(root, runs, models, tuple(warnings), groups)
+    scales = read_scales(root, {(r["participant"], r["session"], r["run"]): (r["condition"], run_of(path))
+                                for r, path in zip(rows, sidecars)})
+    return StudyRuns(root, runs, models, tuple(warnings), groups, scales)
 
 
 # -- finding the runs ------------------------------------------------------------------

@@ -38,7 +38,9 @@ def add_parser(subparsers) -> None:
                     "nothing is changed) and write runs.tsv, conditions.tsv, contrasts.tsv (paired t, BCa "
                     "bootstrap and mixed-model estimates of each contrast's mpg difference), pairs.tsv, "
                     "exclusions.tsv, report.md and figures/ into --out. Runs on different lights are never "
-                    "paired; aborted and recovered runs are reported and left out of the pairing.",
+                    "paired; aborted and recovered runs are reported and left out of the pairing. A study with "
+                    "questionnaires (phenotype/) also has each measure's contrasts in contrasts.tsv (paired t and "
+                    "Wilcoxon; column measure) and its condition means in scales.tsv.",
         examples=EXAMPLES, run=run)
     p.add_argument("lab_dir", type=path_argument, metavar="LAB_DIR",
                    help="the recordings root (driverloop session --out), with sub-*/ses-*/ below it")
@@ -62,8 +64,9 @@ def run(args) -> int:
     ------
     InputError
         ``--out`` holds an earlier result (without ``--overwrite``) or lies inside the
-        recordings, a recording is missing or malformed, or a ``--contrast`` names a
-        condition the study lacks: nothing is written.
+        recordings, a recording is missing or malformed (a phenotype table too: a changed
+        answer, a wrong score), or a ``--contrast`` names a condition the study lacks:
+        nothing is written.
     """
     if args.power_effect is not None and not 0 < args.power_effect <= MAX_POWER_EFFECT_MPG:
         raise InputError(f"--power-effect: expected a difference in (0, {MAX_POWER_EFFECT_MPG:g}] mpg, "

@@ -9,7 +9,8 @@ from drivermodel.profile import SHIPPED_PROFILES
 from sim.fuel_models import FUEL_MODELS
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
-from study.cli.session import add_reading_argument, check_driver_choices, check_recordings_root
+from study.cli.session import (add_questionnaire_arguments, add_reading_argument, check_driver_choices,
+                               check_recordings_root, questionnaire_choice)
 from study.errors import InputError
 from study.executor import check_reachable, checked_workers, default_workers
 from study.lab.cohort import MAX_PARTICIPANT_NUMBER, CohortPlan, participant_ids, run_cohort
@@ -25,6 +26,7 @@ EXAMPLES = """examples:
   driverloop cohort --synthetic keyboard --keyboard-mode lever --participants 12 --out lever-root
   driverloop cohort --protocol my-protocol.toml --synthetic pedal --participants 6 --duration 60 --out /tmp/rehearsal
   driverloop cohort --synthetic pedal --participants 6 --error-scale paper-smpc=5 --duration 30 --out /tmp/planted
+  driverloop cohort --synthetic pedal --participants 6 --answers answers.toml --duration 30 --out /tmp/rated
   driverloop cohort --synthetic pedal --participants 100 --scheduler tcp://127.0.0.1:8786 --out study-root
   driverloop analyze study-root --out study-results
 """
@@ -60,6 +62,7 @@ def add_parser(subparsers) -> None:
                        help="local processes, 1 to 256 (default: one per core)")
     where.add_argument("--scheduler", help="run on a Dask distributed cluster, tcp://HOST:PORT (its workers need "
                                            "driverloop installed, not the client's disk)")
+    add_questionnaire_arguments(p, person=False)
     p.add_argument("--out", type=path_argument, required=True, help="the recordings root (a rerun resumes it)")
     p.add_argument("--overwrite", action="store_true",
                    help="rerun the participants in --out, those recorded with another configuration too")
@@ -80,6 +83,7 @@ def run(args) -> int:
     protocol = load_protocol(args.protocol)
     check_duration(protocol, args.duration)
     scales = error_scales(args.error_scale, args.synthetic, protocol)
+    _, script = questionnaire_choice(args, protocol)
     if args.scheduler is not None:
         shipped_only(protocol, args.synthetic)
         check_reachable(args.scheduler)  # before the root is created
@@ -88,7 +92,7 @@ def run(args) -> int:
     check_recordings_root(args.out)
     out = output_folder(args.out, "--out")
     plan = CohortPlan(protocol, args.protocol or "default", args.synthetic, args.keyboard_mode, scales, args.duration,
-                      args.keyboard_reading)
+                      args.keyboard_reading, script)
     ids = participant_ids(args.participants, args.first_participant)
     command = shlex.join(["driverloop", *sys.argv[1:]]) if sys.argv[1:2] == ["cohort"] else "driverloop cohort"
     result = run_cohort(plan, ids, out, command, args.workers, args.scheduler, args.overwrite)

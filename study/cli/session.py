@@ -11,6 +11,7 @@ from sim.fuel_models import NOT_AVAILABLE
 from study.cli._outputs import output_folder, path_argument
 from study.cli._subcommand import add_subcommand
 from study.errors import InputError, shown
+from study.lab.answering import AnswerScript, load_answer_script
 from study.lab.calibration import DEFAULT_FILE, MAX_DEVICE
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE, KEYBOARD_MODES
 from study.lab.live import LiveSettings
@@ -28,6 +29,7 @@ EXAMPLES = """examples:
   driverloop session --participant P03 --headless --synthetic keyboard --keyboard-mode lever --duration 60 --out /tmp/ci
   driverloop session --participant P02 --headless --synthetic pedal --advice legacy --duration 60 --out /tmp/ci
   driverloop session --participant P05 --headless --synthetic pedal --error-scale paper-smpc=5 --duration 30 --out /tmp/ci
+  driverloop session --participant P06 --headless --synthetic pedal --answers answers.toml --duration 30 --out /tmp/ci
 """
 MIN_WINDOW, MAX_WINDOW = (640, 360), (7680, 4320)
 """The smallest window the HUD lays out in, and the largest (8K), in pixels."""
@@ -78,6 +80,7 @@ def add_parser(subparsers) -> None:
                    help="for testing analyses (a planted effect): with --synthetic keyboard or pedal, the "
                         "participant's errors are FACTOR times larger, in (0, 10], in the blocks of this protocol "
                         "condition, the practice block too if it has it (repeatable, one per condition)")
+    add_questionnaire_arguments(p)
     p.add_argument("--out", type=path_argument, required=True, help="root folder of the recordings")
 
 
@@ -108,6 +111,7 @@ def run(args) -> int:
     protocol = load_protocol(args.protocol)
     check_duration(protocol, args.duration)
     scales = error_scales(args.error_scale, args.synthetic, protocol)
+    asking, script = questionnaire_choice(args, protocol)
     if args.input_kind == "joystick" and not args.synthetic:
         calibrated_joystick(args.device, args.calibration)
     check_recordings_root(args.out)
@@ -129,7 +133,8 @@ def run(args) -> int:
         protocol_source=args.protocol or "default", headless=args.headless, synthetic=args.synthetic,
         input_kind=args.input_kind, device=args.device, calibration_file=args.calibration,
         duration_s=args.duration, live=live, window=(width, height), fullscreen=args.fullscreen,
-        keyboard_mode=args.keyboard_mode, error_scale=scales, keyboard_reading=args.keyboard_reading))
+        keyboard_mode=args.keyboard_mode, error_scale=scales, keyboard_reading=args.keyboard_reading,
+        questionnaires=asking, answer_script=script))
     print(f"participant {args.participant}, session {args.session}, counterbalancing group {result.group}: "
           f"{result.folder}")
     print(f"{'run':>4} {'block':<14} {'condition':<13} {'status':<9} {'mpg':>7} {'hbefa4':>7} {'phemlt5':>7} "
@@ -143,6 +148,8 @@ def run(args) -> int:
               f"{b.frame_ms_p99:>7.1f} {b.cap_bindings:>7}")
     print("mpg is Eq. 2's; hbefa4 and phemlt5 are SUMO's HBEFA4 and PHEMlight5 over the same frames "
           "(n/a: SUMO not installed).")
+    for run, instrument, scores in result.scores:
+        print(f"run {run} {instrument}: " + ", ".join(f"{name} {value:.2f}" for name, value in scores.items()))
     if result.profile_path is not None:
         print(f"fitted profile: {result.profile_path}")
     if result.ended_early is not None:
@@ -184,6 +191,45 @@ def check_driver_choices(args) -> None:
             raise InputError(f"--synthetic {args.synthetic}: {exc}") from None
     if args.duration is not None and not 0 < args.duration <= MAX_BLOCK_S:
         raise InputError(f"--duration: expected a number of seconds in (0, {MAX_BLOCK_S:g}], got {args.duration}")
+
+
+def add_questionnaire_arguments(parser, person: bool = True) -> None:
+    """``--answers`` (and, for ``session``, ``--questionnaires``)."""
+    parser.add_argument("--answers", type=path_argument, metavar="FILE",
+                        help="a synthetic participant answers the protocol's questionnaires as this TOML file "
+                             "scripts (docs/recording.md §8); without it they are skipped")
+    if person:
+        parser.add_argument("--questionnaires", choices=("ask", "skip"),
+                            help="ask the protocol's questionnaires after its blocks (default: ask a person, skip "
+                                 "for a synthetic participant unless --answers scripts them)")
+
+
+def questionnaire_choice(args, protocol) -> tuple[bool, AnswerScript | None]:
+    """Whether the session asks ``protocol``'s questionnaires, and the script answering them
+    for a synthetic participant: a person is asked unless ``--questionnaires skip``; a
+    synthetic participant only with ``--answers``, which must answer every instrument in
+    every condition asked. InputError (one line) for a choice that cannot hold."""
+    asked = getattr(args, "questionnaires", None)
+    if args.answers is not None:
+        if not args.synthetic:
+            raise InputError("--answers: only with --synthetic (a person answers on the HUD)")
+        if asked == "skip":
+            raise InputError("--answers: not with --questionnaires skip")
+    if not protocol.questionnaires:
+        if args.answers is not None or asked == "ask":
+            raise InputError(f"{'--answers' if args.answers is not None else '--questionnaires ask'}: protocol "
+                             f"{protocol.name} asks no questionnaires (its questionnaires key is empty)")
+        return False, None
+    if args.answers is None:
+        if args.synthetic and asked == "ask":
+            raise InputError(f"--questionnaires ask: nobody can answer for --synthetic {args.synthetic}"
+                             + (" in a headless session" if getattr(args, "headless", True) else "")
+                             + "; give --answers FILE, the scripted answerer")
+        return bool(not args.synthetic and asked != "skip"), None
+    script = load_answer_script(args.answers)
+    for index, block in enumerate((protocol.practice, *protocol.blocks)):
+        script.require(block.condition, protocol.asked_after(block, practice=index == 0))
+    return True, script
 
 
 def check_recordings_root(path) -> None:

@@ -19,6 +19,7 @@ from study.executor import run_all
 from study.lab.inputs import DEFAULT_KEYBOARD_MODE
 from study.lab.live import LiveSettings
 from study.lab.participants import DEFAULT_KEYBOARD_READING
+from study.lab.answering import AnswerScript
 from study.lab.session import SessionOptions, run_session
 from study.recording.bids import participant_label
 from study.recording.cohort_root import CohortRoot
@@ -49,6 +50,8 @@ class CohortPlan:
     keyboard_reading : str
         How a keyboard participant reads the advice
         (:data:`study.lab.participants.KEYBOARD_READINGS`).
+    answer_script : AnswerScript or None
+        Who answers the protocol's questionnaires (None: they are skipped).
     """
 
     protocol: Protocol
@@ -58,6 +61,7 @@ class CohortPlan:
     error_scale: tuple[tuple[str, float], ...] = ()
     duration_s: float | None = None
     keyboard_reading: str = DEFAULT_KEYBOARD_READING
+    answer_script: AnswerScript | None = None
 
     def configuration(self) -> dict:
         """What a participant's recordings depend on (JSON-able): a participant recorded
@@ -67,7 +71,8 @@ class CohortPlan:
                 "error_scale": dict(self.error_scale), "duration_s": self.duration_s,
                 "software_version": software_version(),
                 **({"keyboard_reading": self.keyboard_reading}  # absent as before there was a choice
-                   if self.keyboard_reading != DEFAULT_KEYBOARD_READING else {})}
+                   if self.keyboard_reading != DEFAULT_KEYBOARD_READING else {}),
+                **({"answers": self.answer_script.to_json()} if self.answer_script is not None else {})}
 
 
 @dataclass(frozen=True)
@@ -122,7 +127,8 @@ def drive_participant(task: ParticipantTask) -> ParticipantRecording:
             protocol_source=plan.protocol_source, headless=True, synthetic=plan.synthetic, input_kind="keyboard",
             device=0, calibration_file=root / "no-calibration.json", duration_s=plan.duration_s,
             live=LiveSettings.unpaced(plan.protocol), keyboard_mode=plan.keyboard_mode,
-            error_scale=plan.error_scale, keyboard_reading=plan.keyboard_reading))
+            error_scale=plan.error_scale, keyboard_reading=plan.keyboard_reading,
+            questionnaires=plan.answer_script is not None, answer_script=plan.answer_script))
         folder = root / f"sub-{task.participant}"
         files = tuple((str(p.relative_to(root)), p.read_bytes()) for p in sorted(folder.rglob("*")) if p.is_file())
     summary = tuple((b.name, b.status, float(b.mpg)) for b in result.blocks)

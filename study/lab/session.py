@@ -30,6 +30,8 @@ from drivermodel.profile import ProfileError, load_profile, save_profile
 from drivermodel.synthetic import MarkovDriver
 from sim import software_version
 from study.errors import InputError, Terminated, shown
+from study.instruments import INSTRUMENTS
+from study.lab.answering import AnswerScript, KeyControls, PedalControls, ScriptedAnswerer
 from study.lab.block_setup import set_up_block
 from study.lab.calibration import load_calibrations
 from study.lab.hud import Hud
@@ -37,8 +39,10 @@ from study.lab.inputs import DEFAULT_KEYBOARD_MODE, JoystickInput, KeyboardInput
 from study.lab.live import BlockDrive, BlockResult, LiveSettings, summary_lines
 from study.lab.participants import DEFAULT_KEYBOARD_READING, MAX_ERROR_SCALE, PARTICIPANT_KINDS, make_participant
 from study.lab.planner import InlinePlanner, PlannerProcess
+from study.lab.questionnaire import Pace, ask
 from study.recording.bids import check_run_folder, profile_stem, session_folder
 from study.recording.dataset import record_participant
+from study.recording.phenotype import PhenotypeRow, record_phenotype, write_answers
 from study.recording.protocol import Protocol, participant_number
 from study.recording.recorder import open_next_run
 
@@ -79,6 +83,10 @@ class SessionOptions:
     keyboard_reading : str
         How a synthetic keyboard participant reads the advice
         (:data:`study.lab.participants.KEYBOARD_READINGS`).
+    questionnaires : bool
+        Ask the protocol's questionnaires after its blocks (``Protocol.asked_after``).
+    answer_script : AnswerScript or None
+        Who answers them for a synthetic participant (None: the person at the device).
     error_scale : tuple of (str, float)
         A planted effect for testing an analysis (docs/design.md §12.5): (condition,
         factor) pairs; a synthetic HUD participant's errors are multiplied by factor in
@@ -102,6 +110,8 @@ class SessionOptions:
     keyboard_mode: str = DEFAULT_KEYBOARD_MODE
     error_scale: tuple[tuple[str, float], ...] = ()
     keyboard_reading: str = DEFAULT_KEYBOARD_READING
+    questionnaires: bool = False
+    answer_script: AnswerScript | None = None
 
 
 @dataclass(frozen=True)
@@ -120,6 +130,8 @@ class SessionResult:
         The folder of the session's runs and profile, ``sub-<id>/ses-<n>/beh``.
     ended_early : str or None
         How the participant ended the session before its last block (Esc), if they did.
+    scores : tuple of (int, str, dict)
+        Each questionnaire answered: the run it followed, the instrument and its scores.
     """
 
     group: int
@@ -127,6 +139,7 @@ class SessionResult:
     profile_path: Path | None
     folder: Path
     ended_early: str | None = None
+    scores: tuple[tuple[int, str, dict], ...] = ()
 
 
 def run_session(options: SessionOptions) -> SessionResult:
@@ -165,7 +178,7 @@ def run_session(options: SessionOptions) -> SessionResult:
     hud = Hud(options.window, options.fullscreen, protocol.view)
     planner = PlannerProcess() if options.live.planner_process else InlinePlanner()
     stop = {"now": False}
-    results, fitted, ended_early, open_run, drive = [], [], None, None, None
+    results, fitted, ended_early, open_run, drive, scores = [], [], None, None, None, []
     try:
         for index, (block, setup) in enumerate(zip(blocks, setups)):
             source = make_source(options, block, setup.scenario, number)
@@ -207,6 +220,10 @@ def run_session(options: SessionOptions) -> SessionResult:
             if result.status != "complete":
                 ended_early = f"in block {block.name}"
                 break
+            asked = protocol.asked_after(block, practice=index == 0) if options.questionnaires else ()
+            if asked and not _answer(hud, options, block, index, recorder, source, number, asked, scores):
+                ended_early = f"after block {block.name}, in its questionnaire"
+                break
             if not _wait(hud, options, f"End of {block.name}", summary_lines(result), "Press SPACE to continue",
                          f"{block.name}_summary"):
                 if index < len(blocks) - 1:
@@ -225,7 +242,32 @@ def run_session(options: SessionOptions) -> SessionResult:
         planner.close()
         pygame.quit()
     profile_path = _write_profile(folder, options, population, protocol.prior_strength, fitted, learner)
-    return SessionResult(group, tuple(results), profile_path, folder, ended_early)
+    return SessionResult(group, tuple(results), profile_path, folder, ended_early, tuple(scores))
+
+
+def _answer(hud, options: SessionOptions, block, position: int, recorder, source, number: int, asked,
+            scores: list) -> bool:
+    """Ask ``asked`` (instrument ids) after ``block``'s run and record the answers: the run's
+    ``_answers.tsv`` whole, then its rows of the dataset's phenotype tables
+    (:mod:`study.recording.phenotype`). A script answers with draws seeded by the participant,
+    the block's seed and its ``position`` in the session. False if the participant pressed
+    Esc: nothing of the questionnaire is recorded."""
+    if options.answer_script is not None:
+        rng = np.random.default_rng([number, block.seed, position, 11])
+        controls = ScriptedAnswerer(options.answer_script, block.condition, rng)
+    else:
+        controls = PedalControls(source) if options.input_kind == "joystick" else KeyControls()
+    shots = options.live.screenshot_dir
+    answers = ask(hud, asked, controls, Pace(not options.headless or options.live.realtime, options.live.frame_rate),
+                  render=options.live.render or shots is not None,
+                  screenshot=None if shots is None else shots / f"{block.name}_questionnaire")
+    if answers is None:
+        return False
+    values = {i: tuple(a.value for a in answers if a.instrument == i) for i in asked}
+    write_answers(recorder.folder, recorder.name, answers)
+    record_phenotype(options.out, [PhenotypeRow(recorder.name, block.name, block.condition, values)])
+    scores += [(recorder.name.run, i, INSTRUMENTS[i].score(v)) for i, v in values.items()]
+    return True
 
 
 def _ending(exc: BaseException) -> str:

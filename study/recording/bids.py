@@ -25,7 +25,9 @@ MAX_NUMBER_DIGITS = 9
 """A session or run number in a file name has at most this many digits (no 64-bit overflow)."""
 SIDECAR, STEP_LOG, FRAMES, EVENTS = "beh.json", "beh.tsv", "frames.tsv", "events.tsv"
 """The suffixes of a run's four files: its sidecar, step log, frame log and events."""
-RUN_SUFFIXES = (SIDECAR, STEP_LOG, FRAMES, EVENTS)
+ANSWERS = "answers.tsv"
+"""The suffix of the answers to the questionnaires asked after a run, if any were (docs/recording.md §8)."""
+RUN_SUFFIXES = (SIDECAR, STEP_LOG, FRAMES, EVENTS, ANSWERS)
 _NUMBER = rf"[0-9]{{1,{MAX_NUMBER_DIGITS}}}"
 _RUN_FILE = re.compile(rf"sub-(?P<participant>[A-Za-z0-9]{{1,64}})_ses-(?P<session>{_NUMBER})"
                        rf"_task-(?P<task>[A-Za-z0-9]{{1,64}})_run-(?P<run>{_NUMBER})"

@@ -26,6 +26,7 @@ from study.fingerprint import configuration_hash, first_difference, short
 from study.recording.bids import SIDECAR, find_runs
 from study.recording.dataset import check_dataset, record_participant
 from study.recording.files import check_place, read_json_object, read_sidecar
+from study.recording.phenotype import restore_phenotype
 
 RECORD = Path("code") / "driverloop-cohort.json"
 """The cohort's record, relative to the root."""
@@ -175,7 +176,7 @@ class CohortRoot:
 
         The fitted profile's sources, which name the worker's private root, are renamed
         onto this root. The participant is listed in the record before their folder is
-        renamed into place, and in ``participants.tsv`` after.
+        renamed into place, and in ``participants.tsv`` and the phenotype tables after.
         """
         staged = self.root / STAGING / participant
         top = f"sub-{participant}"
@@ -198,6 +199,7 @@ class CohortRoot:
         (staged / top).rename(target)
         shutil.rmtree(old, ignore_errors=True)
         record_participant(self.root, participant, group, software_version())
+        restore_phenotype(self.root, participant)  # their questionnaires' rows, from their runs' answers
 
     def list_kept(self, participant: str, group: int) -> None:
         """List a kept participant in ``participants.tsv`` (in case a killed cohort had not)."""

@@ -47,9 +47,11 @@ BIDSIGNORE_FILE = ".bidsignore"
 LOCK_NAME = ".driverloop.lock"
 """The lock file of :func:`record_participant`: a dotfile, which BIDS tools do not index; a
 regular file, whose ``flock`` reaches the server of a root shared over NFS."""
-BIDS_IGNORED = ("*_frames.tsv", "*_profile*.json", LOCK_NAME)
-"""Files driverloop writes that BIDS does not define: each run's per-frame log, the
-participant's fitted profiles (``_profile.json``, ``_profile-2.json``, ...) and the lock."""
+BIDS_IGNORED = ("*_frames.tsv", "*_answers.tsv", "*_profile.json", "*_profile-*", LOCK_NAME)
+"""Files driverloop writes that BIDS does not define: each run's per-frame log and
+questionnaire answers, the participant's fitted profiles (``_profile.json``,
+``_profile-2.json``, ...) and the lock. The profiles take two patterns because the
+official validator (3.0.2) does not match ``*_profile*.json`` to them."""
 REQUIRED_FILES = (DESCRIPTION_FILE, PARTICIPANTS_FILE)
 """The dataset files an analysis expects at the root (:func:`missing_dataset_files`)."""
 PARTICIPANT_COLUMNS = ("participant_id", "group")
@@ -191,6 +193,11 @@ Sessions recorded by driverloop before it used the `beh/` folder have these file
 writes the runs table, the conditions' fuel economy, the contrasts between conditions
 with their intervals, a report and figures (see `driverloop analyze --help`).
 """
+
+
+def dataset_locked(root: Path):
+    """The dataset's lock (:data:`LOCK_NAME`) held, for writing a dataset file that sessions share."""
+    return _locked(Path(root) / LOCK_NAME)
 
 
 @contextmanager

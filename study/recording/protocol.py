@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from drivermodel.excitation import MAX_PEAK_MPS
 from sim.validation import require
 from study.errors import InputError
+from study.instruments import INSTRUMENTS
 from study.names import MAX_SEED, NAME_FORM, NAME_PATTERN
 from study.recording.bids import participant_label
 
@@ -29,6 +30,8 @@ participant's own bins and response; ``planned`` shows the marker the plan itsel
 for a participant who tracks it (the MPC's marker formulation), with the same band, cue
 and learning; ``legacy`` shows the speed after one control step (Eq. 1) and the cue of
 applied against advised control, on the population's bins."""
+EACH_BLOCK = "each-block"
+"""``after``'s value that asks the questionnaires after every experimental block (not the practice)."""
 VIEWS = ("driver", "top")
 """How the HUD draws the road: from the driver's seat, or top-down (``study.lab.hud``)."""
 
@@ -179,6 +182,13 @@ class Protocol:
     view : str
         How the HUD draws the road, one of :data:`VIEWS`: ``driver``, from the driver's seat
         with the head-up display over it, or ``top``, the top-down strip (docs/design.md §11.10).
+    questionnaires : tuple of str
+        The instruments asked after a block, in this order: ids of
+        :data:`study.instruments.INSTRUMENTS` (docs/recording.md §8). Empty: none.
+    after : str or tuple of str
+        After which blocks they are asked: :data:`EACH_BLOCK` (every experimental block),
+        or the names of the blocks (the practice's may be among them). A block ended
+        early is never asked about.
     planner_settings : tuple of str
         ``key=value`` scenario overrides for the lab's MPC (as ``--set``). The default
         plans with the 16 most probable paths (a fixed tree size keeps the solve time
@@ -205,6 +215,8 @@ class Protocol:
     marker_share: float = 1.0
     plan_trace_s: float = 0.0
     view: str = "driver"
+    questionnaires: tuple[str, ...] = ()
+    after: str | tuple[str, ...] = EACH_BLOCK
     planner_settings: tuple[str, ...] = ('controller.mpc.tree.method="most_probable"', "controller.mpc.tree.k=16",
                                          "controller.mpc.safety_filter=true", "controller.glosa.reaction_s=1.0",
                                          "controller.mpc.weights.advice_change=1.0")
@@ -231,11 +243,34 @@ class Protocol:
         require(0 <= self.plan_trace_s <= MAX_PLAN_TRACE_S, "plan_trace_s",
                 f"a duration in [0, {MAX_PLAN_TRACE_S:g}] s", self.plan_trace_s)
         require(self.view in VIEWS, "view", " or ".join(VIEWS), self.view)
+        known = ", ".join(INSTRUMENTS)
+        for i, instrument in enumerate(self.questionnaires):
+            require(instrument in INSTRUMENTS, f"questionnaires[{i}]", f"one of {known}", instrument)
+        require(len(set(self.questionnaires)) == len(self.questionnaires), "questionnaires",
+                "each instrument once", list(self.questionnaires))
+        names = [b.name for b in (self.practice, *self.blocks)]
+        require(not self.questionnaires or len(set(names)) == len(names), "blocks",
+                "blocks of distinct names when questionnaires are asked (their answers are kept by block)",
+                ", ".join(names))
+        if isinstance(self.after, str):
+            require(self.after == EACH_BLOCK, "after", f'"{EACH_BLOCK}" or a list of block names', self.after)
+        else:
+            require(len(self.after) > 0 and len(set(self.after)) == len(self.after), "after",
+                    "a list of block names, each once", list(self.after))
+            for i, name in enumerate(self.after):
+                require(name in names, f"after[{i}]", "the name of one of the protocol's blocks (" + ", ".join(names)
+                        + ")", name)
         require(len(self.planner_settings) <= MAX_PLANNER_SETTINGS, "planner_settings",
                 f"at most {MAX_PLANNER_SETTINGS} settings", f"{len(self.planner_settings)} settings")
         low_s, high_s = PREVIEW_RANGE_S
         require(low_s <= self.preview_s <= high_s, "preview_s", f"a number in [{low_s:g}, {high_s:g}] (s)",
                 self.preview_s)
+
+    def asked_after(self, block: Block, practice: bool) -> tuple[str, ...]:
+        """The instruments asked after ``block`` (the practice block if ``practice``), in order."""
+        if self.after == EACH_BLOCK:
+            return () if practice else self.questionnaires
+        return self.questionnaires if block.name in self.after else ()
 
     def groups(self) -> int:
         """How many different orders the counterbalancing uses."""
