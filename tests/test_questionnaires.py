@@ -153,14 +153,22 @@ def test_the_phenotype_tables_hold_one_row_per_participant_and_what_each_run_ans
         assert row.usefulness == pytest.approx(np.mean([coded[i] for i in (0, 2, 4, 6, 8)]))
 
 
-def test_a_cohort_writes_the_same_phenotype_tables_as_its_participants_sessions(answered, tmp_path):
+def test_a_cohort_answering_by_script_records_what_sessions_do_and_analyze_finds_the_planted_rating(answered,
+                                                                                                      tmp_path):
     root = tmp_path / "cohort"
-    assert main(["cohort", "--synthetic", "pedal", "--participants", "2", "--duration", "0.5", "--workers", "1",
+    assert main(["cohort", "--synthetic", "pedal", "--participants", "4", "--duration", "0.5", "--workers", "1",
                  "--answers", str(answered.parent / "answers.toml"), "--out", str(root)]) == 0
-    for instrument in ("van-der-laan", "nasa-rtlx"):
-        assert phenotype_path(root, instrument).read_text() == phenotype_path(answered, instrument).read_text()
-        assert phenotype_path(root, instrument).with_suffix(".json").read_text() == \
-            phenotype_path(answered, instrument).with_suffix(".json").read_text()
+    for instrument in ("van-der-laan", "nasa-rtlx"):  # P01 and P02 answered as their own sessions did
+        cohort = pd.read_csv(phenotype_path(root, instrument), sep="\t", dtype=str).set_index("participant_id")
+        sessions = pd.read_csv(phenotype_path(answered, instrument), sep="\t", dtype=str).set_index("participant_id")
+        pd.testing.assert_frame_equal(cohort.loc[sessions.index, sessions.columns], sessions)
+    out = tmp_path / "analysis"
+    assert main(["analyze", str(root), "--out", str(out)]) == 0
+    contrasts = pd.read_csv(out / "contrasts.tsv", sep="\t")
+    found = contrasts[(contrasts["measure"] == "van-der-laan-usefulness") & (contrasts["method"] == "paired-t")
+                      & (contrasts["contrast"] == "personalised-passive")].iloc[0]
+    assert found["n_participants"] == 4 and found["ci_low"] > 0 and found["ci_low"] < 1.0 < found["ci_high"]
+    assert "rated more useful than passive" in (out / "report.md").read_text()
 
 
 def test_the_python_validator_accepts_the_phenotype_files(answered):
