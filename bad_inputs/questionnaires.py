@@ -69,6 +69,8 @@ def questionnaires() -> list[Case]:
               ("naming an unknown instrument", ("unknown instrument",), ANSWERS + "sus = [1, 2]\n"),
               ("with a negative spread", ("spread_steps",), ANSWERS.replace("spread_steps = 0.5", "spread_steps = -1")),
               ("with a spread of 1e300", ("spread_steps",), ANSWERS.replace("0.5", "1e300", 1)),
+              ("reading an item for an hour", ("read_s",), "read_s = 3600\n" + ANSWERS),
+              ("with a misspelt condition", ("pasive",), ANSWERS.replace("[passive]", "[pasive]")),
               ("that is not TOML", (), "[passive\n"),
               ("that is empty", ("missing key",), ""))]
     c += [Case(k, "--answers that is a folder", with_answers, ("a.toml",), {"p.toml": _asking(), "a.toml/x": ""}),

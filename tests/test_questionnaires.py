@@ -244,7 +244,10 @@ def test_a_headless_session_asked_for_questionnaires_without_an_answerer_is_refu
     ("[passive]\nvan-der-laan = [0, 0, 0, 0, 0, 0, 0, 0, 3]\n", "passive.van-der-laan"),
     ("[passive]\nsus = [1, 2, 3]\n", "unknown instrument"),
     ("spread_steps = -1\n", "spread_steps"),
-], ids=["missing-key", "too-few-items", "off-the-scale", "unknown-instrument", "negative-spread"])
+    ("read_s = 11\n", "read_s"),
+    ("[pasive]\nvan-der-laan = [0, 0, 0, 0, 0, 0, 0, 0, 0]\n", "pasive"),
+], ids=["missing-key", "too-few-items", "off-the-scale", "unknown-instrument", "negative-spread", "slow-reader",
+        "misspelt-condition"])
 def test_an_answer_file_that_cannot_answer_is_refused_naming_the_key(tmp_path, capsys, text, named):
     script = tmp_path / "answers.toml"
     script.write_text(text)

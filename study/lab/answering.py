@@ -21,11 +21,14 @@ from study.configfile import read_toml
 from study.errors import InputError
 from study.instruments import INSTRUMENTS
 from study.lab.questionnaire import ItemShown
+from study.recording.protocol import CONDITIONS
 
 MAX_SPREAD_STEPS = 10.0
 """The widest spread of a scripted answer about its centre (boxes)."""
-MAX_TIME_S = 60.0
-"""The longest a scripted answerer reads an item or takes over a move (s)."""
+MAX_TIME_S = 10.0
+"""The longest a scripted answerer reads an item or takes over a move (s): at most both,
+a questionnaire of every shipped instrument lasts 1,860 s, within
+:data:`study.lab.questionnaire.MAX_SIMULATED_S`."""
 PRESSED = 0.5
 """A pedal counts as pressed beyond this travel."""
 
@@ -159,13 +162,11 @@ def load_answer_script(path: Path) -> AnswerScript:
                 raise InputError(f"{source}: {key}: expected a number in [0, {limit:g}], got {str(value)[:40]}")
             numbers[key] = float(value)
             continue
-        if not isinstance(value, dict):
-            raise InputError(f"{source}: {key}: expected one of {', '.join(SCRIPT_KEYS)} or a table of a "
-                             "condition's answers")
+        if not isinstance(value, dict) or key not in CONDITIONS:
+            raise InputError(f"{source}: {key}: expected one of {', '.join(SCRIPT_KEYS)}, or a table of the "
+                             f"answers in a condition ({', '.join(CONDITIONS)})")
         for instrument, items in value.items():
             centres[(key, instrument)] = _centres(source, f"{key}.{instrument}", instrument, items)
-    if numbers.get("read_s", 1.0) + numbers.get("move_s", 1.0) <= 0:
-        raise InputError(f"{source}: read_s, move_s: expected a time to read or to move above 0 s")
     return AnswerScript(centres, source=source, **numbers)
 
 
