@@ -13,6 +13,7 @@ error inside it is sent back and raised in the session as :class:`PlannerError`,
 exits quietly when the session is gone.
 """
 
+import contextlib
 import multiprocessing
 import os
 import signal
@@ -230,6 +231,27 @@ def _failure_line(exc: Exception) -> str:
     return traceback.format_exception_only(type(exc), exc)[-1].strip()
 
 
+PLANNER_NICENESS = 5
+"""How much lower the planner process's scheduling priority is than the session's: on a
+machine of two cores the HUD's frame loop keeps its core when the planner works hard."""
+MATHS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+"""The variables that give a numerical library its threads: one, in the planner process."""
+
+
+@contextlib.contextmanager
+def _single_threaded_maths():
+    """Start a child inside this block with one thread for its BLAS and OpenMP (unless the
+    environment sets them): the planner's problems are small, and a second thread would
+    take the core the HUD draws on."""
+    added = [name for name in MATHS_THREADS if name not in os.environ]
+    os.environ.update({name: "1" for name in added})
+    try:
+        yield
+    finally:
+        for name in added:
+            os.environ.pop(name, None)
+
+
 def _serve(connection) -> None:
     """The planner process: ``("configure", setup, (first, model, warm))`` and
     ``("plan", observation, model)`` messages, answered as :class:`Planning` does.
@@ -238,6 +260,8 @@ def _serve(connection) -> None:
     ``("error", line)``; the session's end (a closed or broken pipe) ends the process quietly.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with contextlib.suppress(OSError):  # below the HUD's frame loop when both want a core (docs/design.md §13.1)
+        os.nice(PLANNER_NICENESS)
     planning = Planning()
     try:
         while True:
@@ -270,7 +294,7 @@ class PlannerProcess:
         context = multiprocessing.get_context("spawn")
         self._connection, child = context.Pipe()
         self._process = context.Process(target=_serve, args=(child,), daemon=True)
-        with interrupts_kept_from_children():  # a Ctrl-C to the whole group, even while it imports, is the session's
+        with interrupts_kept_from_children(), _single_threaded_maths():  # a Ctrl-C to the group is the session's
             self._process.start()
         child.close()
         self.pending, self._asked_step, self.answered_step = False, None, None
