@@ -2,9 +2,13 @@
 keys or a script, recorded with their run and in the dataset's phenotype tables, and bad
 input refused in one line (issue 32)."""
 
+import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +26,7 @@ from study.lab.protocol import load_protocol
 from study.lab.questionnaire import Pace, Questionnaire, ask
 from study.recording.bids import ANSWERS, find_runs
 from study.recording.phenotype import phenotype_path, read_answers, read_phenotype
+from tests.terminal import as_from_a_terminal
 from tests.test_bad_input import refused
 
 DEFAULT = Path(__file__).parents[1] / "data" / "protocols" / "default.toml"
@@ -183,7 +188,6 @@ def test_the_official_validator_finds_no_error_in_a_dataset_with_questionnaires(
     assert validator, "bids-validator-deno is a test dependency (pyproject.toml)"
     found = subprocess.run([validator, "--format", "json", str(answered)], capture_output=True, text=True,
                            timeout=240)
-    import json
     issues = json.loads(found.stdout)["issues"]["issues"]
     errors = [(i["code"], i.get("location")) for i in issues if i["severity"] == "error"]
     assert errors == []
@@ -284,3 +288,29 @@ def test_recover_writes_the_phenotype_a_crash_left_without_a_participant(answere
     assert main(["analyze", str(root), "--out", str(tmp_path / "a")]) == 2
     assert main(["recover", str(root)]) == 0
     assert table.read_text() == before
+
+
+def test_sigterm_during_a_questionnaire_ends_the_session_with_its_run_complete_and_no_answers(tmp_path):
+    protocol = tmp_path / "asked.toml"
+    protocol.write_text('questionnaires = ["van-der-laan"]\nlead_vehicle_gap_m = 0.0\ncounterbalance = "fixed"\n'
+                        '[practice]\nname = "practice"\nduration_s = 0.5\n'
+                        '[[blocks]]\nname = "b"\ncondition = "passive"\nduration_s = 1.0\n')
+    root = tmp_path / "root"
+    cmd = [str(Path(sys.executable).with_name("driverloop")), "session", "--participant", "P08", "--headless",
+           "--synthetic", "pedal", "--realtime", "--protocol", str(protocol), "--answers",
+           str(answer_file(tmp_path / "answers.toml")), "--out", str(root)]
+    process = subprocess.Popen(cmd, env={**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy"},
+                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                               preexec_fn=as_from_a_terminal)
+    sidecar = root / "sub-P08" / "ses-1" / "beh" / "sub-P08_ses-1_task-ecodrive_run-2_beh.json"
+    deadline = time.monotonic() + 120
+    while not (sidecar.exists() and json.loads(sidecar.read_text() or "{}").get("status") == "complete"):
+        assert process.poll() is None, process.stderr.read()
+        assert time.monotonic() < deadline, "the block never ended"
+        time.sleep(0.05)
+    time.sleep(1.0)  # the scripted answerer reads the first item for 1.5 s (real time): mid-questionnaire
+    process.send_signal(signal.SIGTERM)
+    assert process.wait(timeout=30) == 143
+    assert process.stderr.read().strip().splitlines() == ["driverloop: terminated by SIGTERM"]
+    assert json.loads(sidecar.read_text())["status"] == "complete"
+    assert not any(r.has(ANSWERS) for r in find_runs(root)) and not (root / "phenotype").exists()
