@@ -19,10 +19,13 @@ from pathlib import Path
 import pygame
 
 from study.instruments import INSTRUMENTS, Instrument
+from study.lab.hud import ADVICE as CURSOR
+from study.lab.hud import BACKGROUND, DIM, TEXT
 
 INTENTS = ("left", "right", "confirm", "back")
 """What a participant can do on a questionnaire screen."""
-BOX, CURSOR, TEXT, DIM, BACKGROUND = (90, 96, 110), (255, 176, 40), (235, 235, 235), (150, 150, 160), (24, 26, 32)
+BOX = (90, 96, 110)
+"""An unchosen box; the chosen one has the advice's colour, and the text is the HUD's."""
 
 
 @dataclass(frozen=True)

@@ -356,9 +356,9 @@ def _with_participant(path: Path, table, participant: str, group: int) -> tuple[
         return header, rows
     row = [NOT_APPLICABLE] * len(header)
     row[0], row[column] = pid, str(group)
-    return header, sorted([*rows, row], key=lambda r: _natural(r[0]))
+    return header, sorted([*rows, row], key=lambda r: natural_key(r[0]))
 
 
-def _natural(label: str) -> list:
-    """A sort key that puts sub-P2 before sub-P10."""
+def natural_key(label: str) -> list:
+    """A sort key that puts sub-P2 before sub-P10 (``participants.tsv``'s rows, the phenotype tables')."""
     return [(0, int(part), "") if part.isdigit() else (1, 0, part) for part in re.split(r"([0-9]+)", label)]

@@ -29,7 +29,7 @@ from sim.files import write_json_atomically, write_text_atomically
 from study.errors import InputError
 from study.instruments import INSTRUMENTS, Instrument
 from study.recording.bids import ANSWERS, RunName, find_runs
-from study.recording.dataset import NOT_APPLICABLE, dataset_locked
+from study.recording.dataset import NOT_APPLICABLE, dataset_locked, natural_key
 from study.recording.files import MAX_TABLE_BYTES, read_json_object, read_sidecar, read_text
 from study.recording.recorder import cell
 
@@ -177,7 +177,8 @@ def _update_table(root: Path, scale: Instrument, rows: list[PhenotypeRow], parti
         table.loc[label, PARTICIPANT_ID] = label
     table = table.fillna(NOT_APPLICABLE)
     empty = [c for c in _group_columns(table.columns, scale) if (table[c] == NOT_APPLICABLE).all()]
-    table = table.drop(columns=empty).sort_index(key=_natural)
+    table = table.drop(columns=empty)
+    table = table.loc[sorted(table.index, key=natural_key)]
     write_text_atomically(path, table.to_csv(sep="\t", index=False, lineterminator="\n"))
     dictionary_path = path.with_suffix(".json")
     existing = read_json_object(dictionary_path, "phenotype data dictionary", "nothing was recorded") or {}
@@ -204,11 +205,6 @@ def _split(column: str, scale: Instrument) -> tuple[str, str] | None:
         if column.endswith("_" + field) and _PREFIX.fullmatch(prefix):
             return prefix, field
     return None
-
-
-def _natural(index: pd.Index) -> pd.Index:
-    """Sort ``sub-P2`` before ``sub-P10``."""
-    return index.map(lambda text: tuple(int(p) if p.isdigit() else p for p in re.split(r"([0-9]+)", text)))
 
 
 def restore_phenotype(root: Path, participant: str | None = None) -> int:

@@ -130,7 +130,12 @@ class RunRecorder:
         with self._files_lock:
             for handle, _ in self._files.values():
                 handle.flush()
-                os.fsync(handle.fileno())
+            self._fsync()
+
+    def _fsync(self) -> None:
+        """Put every file's flushed rows on disk (the caller holds ``_files_lock``)."""
+        for handle, _ in self._files.values():
+            os.fsync(handle.fileno())
 
     def update_sidecar(self, **fields) -> None:
         self.sidecar.update(fields)
@@ -162,8 +167,7 @@ def _sync_until_closed(recorder: "weakref.ref[RunRecorder]", closing: threading.
             return
         with run._files_lock:
             if not closing.is_set():
-                for handle, _ in run._files.values():
-                    os.fsync(handle.fileno())
+                run._fsync()
         del run
 
 
